@@ -1,0 +1,98 @@
+use clap::{Args, Parser, Subcommand};
+use glam::DVec3;
+use std::path::PathBuf;
+
+/// Drape 2-D patterns over a curved part and append them, as non-planar layers, to the part's own
+/// slicer G-code.
+///
+/// The filter reads the mandrel's G-code (a file, or stdin), the STL it was sliced from, and one or
+/// more patterns, and writes one file that prints the mandrel as sliced and then the patterns.
+#[derive(Debug, Parser)]
+#[command(name = "conformal", version, args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub filter: FilterArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Project patterns onto the mesh, in its own coordinates, and write the points as CSV
+    /// (path,x,y,z,nx,ny,nz).
+    Project(ProjectArgs),
+}
+
+/// What both the filter and `project` need to cast patterns onto a mesh.
+#[derive(Debug, Args)]
+pub struct Projection {
+    /// The mandrel's STL (binary or ASCII).
+    #[arg(long, value_name = "STL")]
+    pub mesh: PathBuf,
+    /// A pattern, NAME:key=value,... (e.g. hilbert:order=4,size=60). Repeat to print several, in
+    /// order, in the same layers.
+    #[arg(long, value_name = "SPEC", required = true)]
+    pub pattern: Vec<String>,
+    /// The projection direction: each point lands on the first surface a ray along it meets.
+    #[arg(long, value_name = "X,Y,Z", default_value = "0,0,-1", value_parser = vec3, allow_hyphen_values = true)]
+    pub direction: DVec3,
+    /// The longest pattern segment before projection, in mm.
+    #[arg(long, value_name = "MM", default_value_t = 0.5)]
+    pub max_segment: f64,
+    /// Write here instead of stdout (atomically: a failed run leaves the file as it was).
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Write a JSON summary of the run here.
+    #[arg(long, value_name = "PATH")]
+    pub report: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct FilterArgs {
+    /// The mandrel's G-code; `-` or nothing reads stdin.
+    #[arg(value_name = "INPUT")]
+    pub input: Option<PathBuf>,
+    #[command(flatten)]
+    pub projection: Projection,
+    /// How many conformal layers to print.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub layers: u32,
+    /// Where the STL sits on the bed (STL + offset = G-code coordinates); detected from the
+    /// G-code's outer walls when not given.
+    #[arg(long, value_name = "DX,DY,DZ", value_parser = vec3, allow_hyphen_values = true)]
+    pub offset: Option<DVec3>,
+    /// Layer height in mm [default: the G-code's `;Layer height:`].
+    #[arg(long, value_name = "MM")]
+    pub layer_height: Option<f64>,
+    /// Extrusion width in mm [default: the G-code's line_width setting, else 0.4].
+    #[arg(long, value_name = "MM")]
+    pub line_width: Option<f64>,
+    /// Filament diameter in mm [default: the G-code's material_diameter setting, else 1.75].
+    #[arg(long, value_name = "MM")]
+    pub filament_diameter: Option<f64>,
+    /// Printing speed of the pattern, in mm/s (the paper's F1500).
+    #[arg(long, value_name = "MM/S", default_value_t = 25.0)]
+    pub speed: f64,
+    /// Height of the first model layer, for placing a mesh printed on a raft [default: the
+    /// G-code's layer_height_0 setting, else the layer height].
+    #[arg(long, value_name = "MM")]
+    pub initial_layer_height: Option<f64>,
+}
+
+#[derive(Debug, Args)]
+pub struct ProjectArgs {
+    #[command(flatten)]
+    pub projection: Projection,
+}
+
+/// Three comma-separated finite numbers.
+fn vec3(text: &str) -> Result<DVec3, String> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|t| t.trim().parse::<f64>().map_err(|_| format!("`{t}` is not a number")))
+        .collect::<Result<_, _>>()?;
+    match parts[..] {
+        [x, y, z] if parts.iter().all(|v| v.is_finite()) => Ok(DVec3::new(x, y, z)),
+        _ => Err(format!("expected three finite numbers X,Y,Z, got `{text}`")),
+    }
+}

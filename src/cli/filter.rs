@@ -1,0 +1,131 @@
+//! The filter: mandrel G-code in, mandrel plus conformal layers out.
+
+use super::args::FilterArgs;
+use super::inputs::{display, parse_patterns, read_bytes, read_mesh};
+use super::output::write_output;
+use super::report::Report;
+use conformal::gcode::assemble::{combine, PrintSettings};
+use conformal::gcode::placement::{check_fit, detect_offset, PlacementError};
+use conformal::gcode::Mandrel;
+use conformal::mesh::{Frame, PlanarIndex};
+use conformal::pattern::Footprint;
+use conformal::projection::{project, stack_layers};
+use conformal::Error;
+use glam::DVec2;
+use std::time::Instant;
+
+/// Travels between paths run this far above the highest point of the mandrel and the pattern.
+const TRAVEL_CLEARANCE_MM: f64 = 1.0;
+
+fn positive(name: &str, value: f64) -> Result<f64, Error> {
+    if value > 0.0 && value.is_finite() {
+        Ok(value)
+    } else {
+        Err(Error::Usage(format!("--{name} must be a positive number, not {value}")))
+    }
+}
+
+pub fn run(args: &FilterArgs) -> Result<(), Error> {
+    let started = Instant::now();
+    let p = &args.projection;
+    let patterns = parse_patterns(&p.pattern)?;
+    let frame = Frame::new(p.direction)?;
+    let input = args.input.as_deref();
+    let gcode_name = display(input);
+    let mesh_name = p.mesh.display().to_string();
+
+    let file = read_bytes(input)?;
+    let mandrel = Mandrel::read(&file).map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
+    let mesh = read_mesh(&p.mesh)?;
+    let read_s = started.elapsed().as_secs_f64();
+
+    let layer_height = match args.layer_height.or(mandrel.layer_height).or(mandrel.setting("layer_height")) {
+        Some(h) => positive("layer-height", h)?,
+        None => return Err(Error::Usage(format!("G-code {gcode_name} does not say its layer height: give --layer-height"))),
+    };
+    let line_width = positive("line-width", args.line_width.or(mandrel.setting("line_width")).unwrap_or(0.4))?;
+    let filament_diameter =
+        positive("filament-diameter", args.filament_diameter.or(mandrel.setting("material_diameter")).unwrap_or(1.75))?;
+    let speed = positive("speed", args.speed)?;
+    let initial_layer_height = args.initial_layer_height.or(mandrel.setting("layer_height_0")).unwrap_or(layer_height);
+
+    let clock = Instant::now();
+    let index = PlanarIndex::build(&mesh, frame);
+    let index_build_s = clock.elapsed().as_secs_f64();
+    let bounds = mesh.bounds().expect("a read mesh has triangles");
+
+    let placement_error = |source| Error::Placement { path: gcode_name.clone(), mesh: mesh_name.clone(), source };
+    let mut report = Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
+    let offset = match args.offset {
+        Some(offset) => {
+            report.offset_source = "given";
+            // The user's word stands; a poor fit is only reported.
+            match check_fit(&mandrel, &index, offset, line_width, layer_height) {
+                Ok(fit) => record_fit(&mut report, fit.residual_mm, fit.samples, fit.misfit),
+                Err(PlacementError::Mismatch { misfit, samples, residual, .. }) => {
+                    eprintln!("conformal: warning: with the given --offset, {misfit} of {samples} outer-wall points are off the mesh");
+                    record_fit(&mut report, residual, samples, misfit);
+                }
+                Err(PlacementError::NoWalls) => {}
+            }
+            offset
+        }
+        None => {
+            report.offset_source = "detected";
+            let offset = detect_offset(&mandrel, bounds, initial_layer_height).map_err(placement_error)?;
+            let fit = check_fit(&mandrel, &index, offset, line_width, layer_height).map_err(placement_error)?;
+            record_fit(&mut report, fit.residual_mm, fit.samples, fit.misfit);
+            offset
+        }
+    };
+    report.offset = offset.to_array();
+
+    // Patterns are drawn in bed coordinates; the index works in the mesh's.
+    let shift: DVec2 = frame.to_plane(offset);
+    let (min, max) = index.footprint();
+    let footprint = Footprint { min: min + shift, max: max + shift };
+    let clock = Instant::now();
+    let mut runs = Vec::new();
+    for pattern in &patterns {
+        let mut paths = pattern.paths(&footprint);
+        paths.iter_mut().flatten().for_each(|q| *q -= shift);
+        let projection = project(&paths, &index, p.max_segment)
+            .map_err(|source| Error::Projection { spec: pattern.spec().to_string(), source })?;
+        report.points += projection.points;
+        report.missed += projection.missed;
+        report.patterns.push(pattern.spec().to_string());
+        runs.extend(projection.runs);
+    }
+    report.paths = runs.len();
+    report.project_s = clock.elapsed().as_secs_f64();
+
+    let layers = stack_layers(&runs, &frame, offset, layer_height, args.layers as usize);
+    let highest = layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
+    let settings = PrintSettings {
+        layer_height,
+        line_width,
+        filament_diameter,
+        speed_mm_s: speed,
+        travel_z: highest + TRAVEL_CLEARANCE_MM,
+    };
+    let note = format!("{} layer(s) of {}", layers.len(), patterns.iter().map(|p| p.spec()).collect::<Vec<_>>().join(" + "));
+    let combined = combine(&mandrel, &layers, &settings, &note);
+    report.layers = Some(combined.layers);
+    report.extrusions = Some(combined.extrusions);
+    report.filament_mm = Some(combined.filament_mm);
+    report.print_time_s = Some(combined.seconds);
+    report.read_s = read_s;
+    report.index_build_s = index_build_s;
+    report.total_s = started.elapsed().as_secs_f64();
+
+    if let Some(path) = &p.report {
+        write_output(Some(path), |w| w.write_all(report.to_json().as_bytes()))?;
+    }
+    write_output(p.output.as_deref(), |w| combined.write_to(&file, w))
+}
+
+fn record_fit(report: &mut Report, residual: f64, samples: usize, misfit: usize) {
+    report.fit_residual_mm = Some(residual);
+    report.fit_samples = Some(samples);
+    report.fit_misfit = Some(misfit);
+}

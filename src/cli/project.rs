@@ -1,0 +1,52 @@
+//! `conformal project`: the projected points as CSV, in the mesh's own coordinates.
+
+use super::args::ProjectArgs;
+use super::inputs::{parse_patterns, read_mesh};
+use super::output::write_output;
+use super::report::Report;
+use conformal::mesh::{Frame, PlanarIndex};
+use conformal::pattern::Footprint;
+use conformal::projection::project;
+use conformal::Error;
+use std::fmt::Write as _;
+use std::time::Instant;
+
+pub fn run(args: &ProjectArgs) -> Result<(), Error> {
+    let started = Instant::now();
+    let p = &args.projection;
+    let patterns = parse_patterns(&p.pattern)?;
+    let frame = Frame::new(p.direction)?;
+    let mesh = read_mesh(&p.mesh)?;
+    let read_s = started.elapsed().as_secs_f64();
+    let clock = Instant::now();
+    let index = PlanarIndex::build(&mesh, frame);
+    let index_build_s = clock.elapsed().as_secs_f64();
+    let (min, max) = index.footprint();
+    let footprint = Footprint { min, max };
+    let clock = Instant::now();
+    let mut report = Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
+    let mut csv = String::from("path,x,y,z,nx,ny,nz\n");
+    for pattern in &patterns {
+        let projection = project(&pattern.paths(&footprint), &index, p.max_segment)
+            .map_err(|source| Error::Projection { spec: pattern.spec().to_string(), source })?;
+        for run in &projection.runs {
+            for hit in run {
+                let (q, n) = (hit.point, hit.normal);
+                let _ = writeln!(csv, "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", report.paths, q.x, q.y, q.z, n.x, n.y, n.z);
+            }
+            report.paths += 1;
+        }
+        report.points += projection.points;
+        report.missed += projection.missed;
+        report.patterns.push(pattern.spec().to_string());
+    }
+    report.project_s = clock.elapsed().as_secs_f64();
+    report.read_s = read_s;
+    report.index_build_s = index_build_s;
+    report.offset_source = "none";
+    report.total_s = started.elapsed().as_secs_f64();
+    if let Some(path) = &p.report {
+        write_output(Some(path), |w| w.write_all(report.to_json().as_bytes()))?;
+    }
+    write_output(p.output.as_deref(), |w| w.write_all(csv.as_bytes()))
+}

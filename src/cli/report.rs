@@ -1,0 +1,37 @@
+//! The `--report` JSON: what the run found and did, for people and for other tools.
+
+use serde::Serialize;
+
+#[derive(Debug, Default, Serialize)]
+pub struct Report {
+    pub triangles: usize,
+    pub degenerate_triangles: usize,
+    pub patterns: Vec<String>,
+    pub points: usize,
+    pub missed: usize,
+    pub paths: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub layers: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub extrusions: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub filament_mm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub print_time_s: Option<f64>,
+    pub offset: [f64; 3],
+    /// "detected", "given", or "none" for `project`, which works in the mesh's coordinates.
+    pub offset_source: &'static str,
+    pub fit_residual_mm: Option<f64>,
+    pub fit_samples: Option<usize>,
+    pub fit_misfit: Option<usize>,
+    pub read_s: f64,
+    pub index_build_s: f64,
+    pub project_s: f64,
+    pub total_s: f64,
+}
+
+impl Report {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("the report serialises") + "\n"
+    }
+}

@@ -1,0 +1,28 @@
+//! The library's one error type: each variant names the input it concerns.
+
+use crate::gcode::placement::PlacementError;
+use crate::gcode::GcodeError;
+use crate::mesh::frame::FrameError;
+use crate::mesh::StlError;
+use crate::pattern::SpecError;
+use crate::projection::ProjectionError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("mesh {path}: {source}")]
+    Mesh { path: String, source: StlError },
+    #[error("G-code {path}: {source}")]
+    Gcode { path: String, source: GcodeError },
+    #[error("pattern `{spec}`: {source}")]
+    Pattern { spec: String, source: SpecError },
+    #[error("pattern `{spec}`: {source}")]
+    Projection { spec: String, source: ProjectionError },
+    #[error("G-code {path} with mesh {mesh}: {source}")]
+    Placement { path: String, mesh: String, source: PlacementError },
+    #[error(transparent)]
+    Frame(#[from] FrameError),
+    #[error("{0}")]
+    Usage(String),
+}

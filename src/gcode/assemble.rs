@@ -1,0 +1,166 @@
+//! Building the combined file: the conformal block emitted at the insertion point, the few header
+//! values that must change rewritten in place, and every other mandrel byte copied as it is.
+
+use super::emit::{ExtruderSetup, GcodeWriter};
+use super::mandrel::{HeaderField, Mandrel, Retraction};
+use crate::projection::Layer;
+use glam::DVec3;
+use std::io::{self, Write};
+use std::ops::Range;
+
+/// What the G-code cannot say about printing the pattern.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PrintSettings {
+    pub layer_height: f64,
+    pub line_width: f64,
+    pub filament_diameter: f64,
+    pub speed_mm_s: f64,
+    /// The height every travel between paths runs at: above the mandrel and everything printed.
+    pub travel_z: f64,
+}
+
+/// Retraction when the mandrel's file shows none.
+const FALLBACK_RETRACTION: Retraction = Retraction { length: 5.0, feed: 2700.0, firmware: false };
+
+/// A replacement of `range` of the mandrel's bytes.
+#[derive(Debug, Clone, PartialEq)]
+struct Splice {
+    range: Range<usize>,
+    bytes: Vec<u8>,
+}
+
+/// The combined file, as the mandrel's bytes plus splices; nothing is written until asked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Combined {
+    splices: Vec<Splice>,
+    pub layers: usize,
+    pub extrusions: usize,
+    pub seconds: f64,
+    pub filament_mm: f64,
+    /// The conformal block alone, for tests and reports.
+    pub block: String,
+}
+
+impl Combined {
+    pub fn write_to(&self, file: &[u8], out: &mut (impl Write + ?Sized)) -> io::Result<()> {
+        let mut at = 0;
+        for splice in &self.splices {
+            out.write_all(&file[at..splice.range.start])?;
+            out.write_all(&splice.bytes)?;
+            at = splice.range.end;
+        }
+        out.write_all(&file[at..])
+    }
+
+    pub fn to_bytes(&self, file: &[u8]) -> Vec<u8> {
+        let mut out = Vec::with_capacity(file.len() + self.block.len());
+        self.write_to(file, &mut out).expect("writing to a Vec");
+        out
+    }
+}
+
+/// Emits `layers` after the mandrel's last layer and rewrites its header to count them.
+pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, note: &str) -> Combined {
+    let filament_area = std::f64::consts::PI * (settings.filament_diameter / 2.0).powi(2);
+    // Volumetric flavours count E in mm³ of filament.
+    let e_per_mm3 = if mandrel.volumetric { 1.0 } else { 1.0 / filament_area };
+    let bead_area = settings.line_width * settings.layer_height;
+    let setup = ExtruderSetup {
+        relative_e: mandrel.state.e_is_relative(),
+        retraction: mandrel.retraction.filter(|r| r.firmware || r.length > 0.0).unwrap_or(FALLBACK_RETRACTION),
+    };
+    let state = &mandrel.state;
+    let mut w = GcodeWriter::new(state, setup, &mandrel.eol);
+    let print_feed = settings.speed_mm_s * 60.0;
+    let travel_feed = state.travel_feed;
+    let mut extrusions = 0;
+    let mut filament_mm = 0.0;
+    w.line(&format!(";CONFORMAL: {note}"));
+    if state.relative_xyz {
+        w.line("G90");
+    }
+    for (k, layer) in layers.iter().enumerate() {
+        w.line(&format!(";LAYER:{}", mandrel.last_layer + 1 + k as i64));
+        w.line(";TYPE:SKIN");
+        for path in &layer.paths {
+            let start = path[0];
+            if w.position().distance(start) > 1e-9 {
+                let here = w.position();
+                w.retract();
+                let clear = settings.travel_z.max(here.z);
+                w.travel(DVec3::new(here.x, here.y, clear), travel_feed);
+                w.travel(DVec3::new(start.x, start.y, clear), travel_feed);
+                w.travel(start, travel_feed);
+                w.unretract();
+            }
+            w.unretract();
+            for pair in path.windows(2) {
+                let volume = pair[0].distance(pair[1]) * bead_area;
+                let filament = volume * e_per_mm3;
+                filament_mm += volume / filament_area;
+                w.extrude(pair[1], print_feed, filament);
+                extrusions += 1;
+            }
+        }
+        w.line(&format!(";TIME_ELAPSED:{:.6}", mandrel.elapsed_s + w.seconds()));
+    }
+    // Hand the machine back as the mandrel's end code expects it: retracted or not as before, E
+    // where its final retraction counts from, the old feed rate and positioning mode.
+    if state.retracted {
+        w.retract();
+    }
+    let here = w.position();
+    w.travel(DVec3::new(here.x, here.y, settings.travel_z.max(here.z)), travel_feed);
+    if !state.e_is_relative() && w.e() != state.e {
+        w.set_e(state.e);
+    }
+    w.set_feed(state.feed);
+    if state.relative_xyz {
+        w.line("G91");
+    }
+    let seconds = w.seconds();
+    let block = w.into_text();
+    let max_z = layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(settings.travel_z, f64::max);
+    let mut splices = header_splices(mandrel, layers.len(), seconds, filament_mm, layers, max_z);
+    splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.clone().into_bytes() });
+    splices.sort_by_key(|s| s.range.start);
+    Combined { splices, layers: layers.len(), extrusions, seconds, filament_mm, block }
+}
+
+/// Cura's command line writes these placeholders; only real values are brought up to date.
+fn is_placeholder(field: &HeaderField) -> bool {
+    field.value == 6666.0 || field.value == 0.0 || field.value.abs() >= 2.0e6
+}
+
+fn replace(field: &HeaderField, text: String) -> Splice {
+    Splice { range: field.value_range.clone(), bytes: text.into_bytes() }
+}
+
+fn header_splices(mandrel: &Mandrel, new_layers: usize, seconds: f64, filament_mm: f64, layers: &[Layer], max_z: f64) -> Vec<Splice> {
+    let mut splices = Vec::new();
+    if let Some(count) = &mandrel.layer_count {
+        splices.push(replace(count, format!("{}", count.value as i64 + new_layers as i64)));
+    }
+    for time in mandrel.time.iter().filter(|f| !is_placeholder(f)) {
+        splices.push(replace(time, format!("{}", (time.value + seconds).round() as i64)));
+    }
+    if let Some(used) = mandrel.filament_used_m.as_ref().filter(|f| !is_placeholder(f)) {
+        splices.push(replace(used, format!("{:.5}", used.value + filament_mm / 1000.0)));
+    }
+    if let Some(volume) = mandrel.volume_used.as_ref().filter(|f| !is_placeholder(f)) {
+        let area = std::f64::consts::PI * 0.25 * mandrel.setting("material_diameter").unwrap_or(2.85).powi(2);
+        splices.push(replace(volume, format!("{:.2}", volume.value + filament_mm * area)));
+    }
+    let points = || layers.iter().flat_map(|l| l.paths.iter().flatten());
+    let lo = points().fold(DVec3::splat(f64::INFINITY), |m, p| m.min(*p));
+    let hi = points().fold(DVec3::splat(f64::NEG_INFINITY), |m, p| m.max(*p)).max(DVec3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, max_z));
+    for (i, field) in mandrel.extent.iter().enumerate() {
+        let Some(field) = field.as_ref().filter(|f| !is_placeholder(f)) else { continue };
+        let (axis, is_max) = (i % 3, i >= 3);
+        let widened = if is_max { field.value.max(hi[axis]) } else { field.value.min(lo[axis]) };
+        if widened != field.value {
+            splices.push(replace(field, format!("{widened:.3}")));
+        }
+    }
+    splices
+}

@@ -1,0 +1,302 @@
+//! What the filter needs to know of the mandrel's G-code, read in one pass over its bytes.
+//!
+//! Nothing here copies or re-prints the file: it records offsets into it (where the new layers go,
+//! which header values to rewrite) and the machine's state at the insertion point.
+
+use super::cura_settings;
+use super::scan::{self, Line};
+use glam::DVec3;
+use std::collections::HashMap;
+use std::ops::Range;
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum GcodeError {
+    #[error("it is binary G-code (it starts with `GCDE`); export text G-code instead")]
+    Binary,
+    #[error("it is empty")]
+    Empty,
+    #[error("it has no layers: no `;LAYER:n` comment, as Cura writes at each layer (is it G-code from Cura?)")]
+    NoLayers,
+    #[error("its last layer (`;LAYER:{0}`) has no `;TIME_ELAPSED:` line to mark its end, where the new layers would go")]
+    NoLayerEnd(i64),
+}
+
+/// A header value that may be rewritten: where its number sits in the file, and what it says.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeaderField {
+    pub value_range: Range<usize>,
+    pub value: f64,
+}
+
+/// Where the print head and extruder stand at a point of the file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MachineState {
+    pub position: DVec3,
+    pub e: f64,
+    pub relative_xyz: bool,
+    /// Set by `M83`; `G91` makes E relative too, as in Marlin (see [`MachineState::e_is_relative`]).
+    pub relative_e: bool,
+    pub retracted: bool,
+    /// The modal feed rate (mm/min) that the next move without `F` would use.
+    pub feed: f64,
+    /// The feed rate of the last `G0`, the slicer's travel speed.
+    pub travel_feed: f64,
+}
+
+impl MachineState {
+    pub fn e_is_relative(&self) -> bool {
+        self.relative_e || self.relative_xyz
+    }
+}
+
+/// The slicer's retraction, as the file performs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Retraction {
+    pub length: f64,
+    pub feed: f64,
+    /// `G10`/`G11` (firmware retraction) rather than E moves.
+    pub firmware: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mandrel {
+    pub flavor: String,
+    /// E counts mm³ of filament rather than mm (Cura's UltiGCode and volumetric RepRap flavours).
+    pub volumetric: bool,
+    pub layer_height: Option<f64>,
+    /// Literal settings from Cura's `;SETTING_3` block, when the file has one.
+    pub settings: HashMap<String, String>,
+    pub layer_count: Option<HeaderField>,
+    /// `;TIME:` (seconds) and Griffin's `;PRINT.TIME:`.
+    pub time: Vec<HeaderField>,
+    /// `;Filament used:` in metres.
+    pub filament_used_m: Option<HeaderField>,
+    /// Griffin's `;EXTRUDER_TRAIN.0.MATERIAL.VOLUME_USED:` in mm³.
+    pub volume_used: Option<HeaderField>,
+    /// `;MINX:`, `;MINY:`, `;MINZ:`, `;MAXX:`, `;MAXY:`, `;MAXZ:`.
+    pub extent: [Option<HeaderField>; 6],
+    pub last_layer: i64,
+    /// Raft layers (`;LAYER:-n`) come first.
+    pub raft: bool,
+    /// The nozzle height of the first model layer, `;LAYER:0`.
+    pub first_layer_z: Option<f64>,
+    /// The new layers go here: just after the last layer's `;TIME_ELAPSED:` line.
+    pub insertion: usize,
+    /// The line ending used where the new layers go.
+    pub eol: Vec<u8>,
+    pub state: MachineState,
+    pub elapsed_s: f64,
+    pub retraction: Option<Retraction>,
+    /// Extruded segments of `;TYPE:WALL-OUTER`, in G-code coordinates.
+    pub outer_walls: Vec<[DVec3; 2]>,
+}
+
+const EXTENT_KEYS: [&[u8]; 6] = [b"MINX:", b"MINY:", b"MINZ:", b"MAXX:", b"MAXY:", b"MAXZ:"];
+
+fn field(line: &Line, value: &[u8]) -> Option<HeaderField> {
+    let offset = value.as_ptr() as usize - line.text.as_ptr() as usize;
+    let trimmed = value.iter().rposition(|b| !b.is_ascii_whitespace()).map_or(0, |i| i + 1);
+    let number = value[..trimmed].strip_suffix(b"m").unwrap_or(&value[..trimmed]);
+    Some(HeaderField {
+        value_range: line.start + offset..line.start + offset + number.len(),
+        value: scan::parse_f64(number)?,
+    })
+}
+
+impl Mandrel {
+    pub fn read(file: &[u8]) -> Result<Self, GcodeError> {
+        if file.starts_with(b"GCDE") {
+            return Err(GcodeError::Binary);
+        }
+        if file.iter().all(|b| b.is_ascii_whitespace()) {
+            return Err(GcodeError::Empty);
+        }
+        let mut reader = Reader::default();
+        for line in scan::lines(file) {
+            reader.line(&line, file);
+        }
+        reader.finish()
+    }
+}
+
+#[derive(Default)]
+struct Reader {
+    flavor: String,
+    layer_height: Option<f64>,
+    settings_text: String,
+    layer_count: Option<HeaderField>,
+    time: Vec<HeaderField>,
+    filament_used_m: Option<HeaderField>,
+    volume_used: Option<HeaderField>,
+    extent: [Option<HeaderField>; 6],
+    last_layer: Option<i64>,
+    raft: bool,
+    want_first_z: bool,
+    first_layer_z: Option<f64>,
+    /// The end of the current layer, once its `;TIME_ELAPSED:` is read, with the state there.
+    layer_end: Option<(usize, Vec<u8>, MachineState, f64, Option<Retraction>)>,
+    state: Option<MachineState>,
+    retraction: Option<Retraction>,
+    outer_wall: bool,
+    outer_walls: Vec<[DVec3; 2]>,
+}
+
+impl Reader {
+    fn state(&mut self) -> &mut MachineState {
+        self.state.get_or_insert(MachineState {
+            position: DVec3::ZERO,
+            e: 0.0,
+            relative_xyz: false,
+            relative_e: false,
+            retracted: false,
+            feed: 1500.0,
+            travel_feed: 6000.0,
+        })
+    }
+
+    fn line(&mut self, line: &Line, file: &[u8]) {
+        if line.text.first() == Some(&b';') {
+            self.comment(line, file);
+        } else if !line.code().is_empty() {
+            self.code(line.code());
+        }
+    }
+
+    fn comment(&mut self, line: &Line, file: &[u8]) {
+        let in_header = self.last_layer.is_none();
+        if let Some(value) = scan::meta(line, b"LAYER:") {
+            if let Some(n) = std::str::from_utf8(value).ok().and_then(|v| v.trim().parse::<i64>().ok()) {
+                self.last_layer = Some(n);
+                self.raft |= n < 0;
+                self.want_first_z = n == 0;
+                self.layer_end = None;
+            }
+        } else if let Some(value) = scan::meta(line, b"TYPE:") {
+            self.outer_wall = value == b"WALL-OUTER";
+        } else if let Some(value) = scan::meta(line, b"TIME_ELAPSED:") {
+            if self.last_layer.is_some() && self.layer_end.is_none() {
+                let elapsed = scan::parse_f64(value).unwrap_or(0.0);
+                let state = *self.state();
+                self.layer_end = Some((line.end, line.ending(file).to_vec(), state, elapsed, self.retraction));
+            }
+        } else if let Some(value) = scan::meta(line, b"SETTING_3 ") {
+            self.settings_text.push_str(&String::from_utf8_lossy(value));
+        } else if in_header {
+            self.header(line);
+        }
+    }
+
+    fn header(&mut self, line: &Line) {
+        if let Some(v) = scan::meta(line, b"LAYER_COUNT:") {
+            self.layer_count = field(line, v);
+        } else if let Some(v) = scan::meta(line, b"FLAVOR:") {
+            self.flavor = String::from_utf8_lossy(v).trim().to_string();
+        } else if let Some(v) = scan::meta(line, b"Layer height:") {
+            self.layer_height = scan::parse_f64(v);
+        } else if let Some(v) = scan::meta(line, b"TIME:").or_else(|| scan::meta(line, b"PRINT.TIME:")) {
+            self.time.extend(field(line, v));
+        } else if let Some(v) = scan::meta(line, b"Filament used:") {
+            self.filament_used_m = field(line, v);
+        } else if let Some(v) = scan::meta(line, b"EXTRUDER_TRAIN.0.MATERIAL.VOLUME_USED:") {
+            self.volume_used = field(line, v);
+        } else if let Some(i) = EXTENT_KEYS.iter().position(|k| scan::meta(line, k).is_some()) {
+            self.extent[i] = field(line, scan::meta(line, EXTENT_KEYS[i]).unwrap());
+        }
+    }
+
+    fn code(&mut self, code: &[u8]) {
+        let mut words = scan::words(code);
+        let Some((letter, number)) = words.next() else { return };
+        let rest: Vec<(u8, f64)> = words.filter(|(_, v)| v.is_finite()).collect();
+        let get = |axis: u8| rest.iter().find(|(l, _)| *l == axis).map(|(_, v)| *v);
+        let mut state = *self.state();
+        match (letter, number as i64) {
+            (b'G', 0..=3) => {
+                let before = state;
+                let target = |axis: u8, current: f64| match get(axis) {
+                    Some(v) if before.relative_xyz => current + v,
+                    Some(v) => v,
+                    None => current,
+                };
+                let p = before.position;
+                state.position = DVec3::new(target(b'X', p.x), target(b'Y', p.y), target(b'Z', p.z));
+                if let Some(f) = get(b'F') {
+                    state.feed = f;
+                    if number == 0.0 {
+                        state.travel_feed = f;
+                    }
+                }
+                let moved_xyz = ["X", "Y", "Z"].iter().any(|a| get(a.as_bytes()[0]).is_some());
+                if let Some(e) = get(b'E') {
+                    let delta = if before.e_is_relative() { e } else { e - before.e };
+                    state.e = before.e + delta;
+                    if !moved_xyz && delta < 0.0 {
+                        state.retracted = true;
+                        let feed = state.feed;
+                        self.retraction = Some(Retraction { length: -delta, feed, firmware: false });
+                    } else if delta > 0.0 {
+                        state.retracted = false;
+                        let moved_xy = get(b'X').is_some() || get(b'Y').is_some();
+                        if self.outer_wall && moved_xy && self.last_layer.is_some() {
+                            self.outer_walls.push([before.position, state.position]);
+                        }
+                    }
+                }
+                if self.want_first_z && get(b'Z').is_some() {
+                    self.first_layer_z = Some(state.position.z);
+                    self.want_first_z = false;
+                }
+            }
+            (b'G', 10) => {
+                state.retracted = true;
+                self.retraction.get_or_insert(Retraction { length: 0.0, feed: 0.0, firmware: true }).firmware = true;
+            }
+            (b'G', 11) => state.retracted = false,
+            (b'G', 90) => state.relative_xyz = false,
+            (b'G', 91) => state.relative_xyz = true,
+            (b'G', 92) => {
+                let p = state.position;
+                state.position = DVec3::new(get(b'X').unwrap_or(p.x), get(b'Y').unwrap_or(p.y), get(b'Z').unwrap_or(p.z));
+                state.e = get(b'E').unwrap_or(state.e);
+            }
+            (b'M', 82) => state.relative_e = false,
+            (b'M', 83) => state.relative_e = true,
+            _ => {}
+        }
+        self.state = Some(state);
+    }
+
+    fn finish(self) -> Result<Mandrel, GcodeError> {
+        let last_layer = self.last_layer.ok_or(GcodeError::NoLayers)?;
+        let (insertion, eol, state, elapsed_s, retraction) =
+            self.layer_end.ok_or(GcodeError::NoLayerEnd(last_layer))?;
+        let volumetric = self.flavor == "UltiGCode" || self.flavor.contains("Volumetric");
+        Ok(Mandrel {
+            flavor: self.flavor,
+            volumetric,
+            layer_height: self.layer_height,
+            settings: cura_settings::parse(&self.settings_text),
+            layer_count: self.layer_count,
+            time: self.time,
+            filament_used_m: self.filament_used_m,
+            volume_used: self.volume_used,
+            extent: self.extent,
+            last_layer,
+            raft: self.raft,
+            first_layer_z: self.first_layer_z,
+            insertion,
+            eol: if eol.is_empty() { b"\n".to_vec() } else { eol },
+            state,
+            elapsed_s,
+            retraction,
+            outer_walls: self.outer_walls,
+        })
+    }
+}
+
+impl Mandrel {
+    /// A literal `;SETTING_3` value, as a number.
+    pub fn setting(&self, key: &str) -> Option<f64> {
+        self.settings.get(key)?.parse::<f64>().ok().filter(|v| v.is_finite())
+    }
+}

@@ -1,0 +1,11 @@
+//! The mandrel's G-code: reading what matters of it, placing the mesh on its bed, emitting the
+//! conformal layers, and splicing them into the file.
+
+pub mod assemble;
+mod cura_settings;
+pub mod emit;
+pub mod mandrel;
+pub mod placement;
+pub mod scan;
+
+pub use mandrel::{GcodeError, Mandrel};

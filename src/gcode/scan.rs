@@ -1,0 +1,118 @@
+//! Byte-level G-code scanning: lines by memchr, words by hand, numbers in f64.
+//!
+//! The `gcode` crate is not used: it cannot reproduce a file, reads numbers as f32 (absolute E
+//! loses millimetres over a print), misreads `X1e-3`, and runs at ≈40 MB/s against ≈400 here.
+
+use memchr::memchr;
+
+/// One line of the file: `text` without its ending, `end` the offset just past its ending.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Line<'a> {
+    pub start: usize,
+    pub text: &'a [u8],
+    pub end: usize,
+}
+
+impl<'a> Line<'a> {
+    /// The line ending as written (`\n`, `\r\n`, or nothing on a last line without one).
+    pub fn ending<'b>(&self, file: &'b [u8]) -> &'b [u8] {
+        &file[self.start + self.text.len()..self.end]
+    }
+
+    /// The part before any `;` comment.
+    pub fn code(&self) -> &'a [u8] {
+        match memchr(b';', self.text) {
+            Some(i) => &self.text[..i],
+            None => self.text,
+        }
+    }
+
+    /// The comment's text after `;`, if the line is a comment alone (Cura's metadata lines).
+    pub fn comment(&self) -> Option<&'a [u8]> {
+        self.text.strip_prefix(b";")
+    }
+}
+
+pub fn lines(file: &[u8]) -> impl Iterator<Item = Line<'_>> {
+    let mut at = 0;
+    std::iter::from_fn(move || {
+        if at >= file.len() {
+            return None;
+        }
+        let start = at;
+        let (text_end, end) = match memchr(b'\n', &file[at..]) {
+            Some(i) => {
+                let nl = at + i;
+                let text_end = if nl > start && file[nl - 1] == b'\r' { nl - 1 } else { nl };
+                (text_end, nl + 1)
+            }
+            None => (file.len(), file.len()),
+        };
+        at = end;
+        Some(Line { start, text: &file[start..text_end], end })
+    })
+}
+
+/// The words of a code part: an ASCII letter (upper-cased) and the number after it. A letter
+/// without a number (`G28 X`) reads as NaN; text that is not a number stops the scan, so a word
+/// like `M117 Printing` yields only M117.
+pub fn words(code: &[u8]) -> impl Iterator<Item = (u8, f64)> + '_ {
+    let mut at = 0;
+    std::iter::from_fn(move || {
+        while at < code.len() && (code[at] == b' ' || code[at] == b'\t') {
+            at += 1;
+        }
+        let letter = code.get(at)?.to_ascii_uppercase();
+        if !letter.is_ascii_alphabetic() {
+            return None;
+        }
+        at += 1;
+        let start = at;
+        while at < code.len() && matches!(code[at], b'0'..=b'9' | b'.' | b'-' | b'+' | b'e' | b'E') {
+            // An exponent only belongs to the number when a digit, sign or dot came before it.
+            if matches!(code[at], b'e' | b'E') && !code.get(at + 1).is_some_and(|c| c.is_ascii_digit() || *c == b'-' || *c == b'+') {
+                break;
+            }
+            at += 1;
+        }
+        let text = std::str::from_utf8(&code[start..at]).unwrap_or("");
+        if text.is_empty() {
+            return Some((letter, f64::NAN));
+        }
+        match text.parse::<f64>() {
+            Ok(v) => Some((letter, v)),
+            Err(_) => None,
+        }
+    })
+}
+
+/// A `;KEY:value` metadata comment's value, when the comment starts with `key`.
+pub fn meta<'a>(line: &Line<'a>, key: &[u8]) -> Option<&'a [u8]> {
+    line.comment()?.strip_prefix(key)
+}
+
+pub fn parse_f64(bytes: &[u8]) -> Option<f64> {
+    std::str::from_utf8(bytes).ok()?.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_keep_their_endings() {
+        let file = b"G1 X1\r\nG1 X2\n;last";
+        let all: Vec<_> = lines(file).collect();
+        assert_eq!(all.len(), 3);
+        assert_eq!((all[0].text, all[0].ending(file)), (&b"G1 X1"[..], &b"\r\n"[..]));
+        assert_eq!((all[1].text, all[1].ending(file)), (&b"G1 X2"[..], &b"\n"[..]));
+        assert_eq!((all[2].text, all[2].ending(file), all[2].end), (&b";last"[..], &b""[..], file.len()));
+    }
+
+    #[test]
+    fn words_read_f64_and_exponents() {
+        let w: Vec<_> = words(b"g1 X1e-3 Y-2.5 E1234.56789 ").collect();
+        assert_eq!(w, [(b'G', 1.0), (b'X', 0.001), (b'Y', -2.5), (b'E', 1234.56789)]);
+        assert_eq!(words(b"M117 Printing").next(), Some((b'M', 117.0)));
+    }
+}

@@ -1,0 +1,15 @@
+//! `conformal` drapes 2-D print patterns over a curved part (a mandrel) and appends them as
+//! non-planar layers to the mandrel's own slicer G-code.
+//!
+//! The modules follow the pipeline, and data flows one way through them:
+//! [`mesh`] reads the STL and indexes it, [`pattern`] makes the 2-D paths, [`projection`] drops
+//! them onto the mesh and stacks layers, [`gcode`] reads the mandrel's G-code, places the mesh on
+//! its bed, emits the new layers and splices them in. The binary's `cli` only wires these together.
+
+pub mod error;
+pub mod gcode;
+pub mod mesh;
+pub mod pattern;
+pub mod projection;
+
+pub use error::Error;

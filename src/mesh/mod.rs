@@ -1,0 +1,52 @@
+//! The mandrel's surface: reading it from STL, and the index that answers "where does a ray along
+//! the projection direction first meet it".
+
+pub mod frame;
+pub mod index;
+pub mod stl;
+mod triangle;
+
+pub use frame::Frame;
+pub use index::{Hit, PlanarIndex};
+pub use stl::{read_stl, StlError};
+pub use triangle::Triangle;
+
+use glam::DVec3;
+
+/// A triangle soup in the STL's own coordinates.
+///
+/// Vertices stay f32, as binary STL stores them: every f32 converts to f64 exactly, so nothing is
+/// lost, and the mesh takes half the memory of an f64 copy.
+#[derive(Debug, Clone, Default)]
+pub struct Mesh {
+    pub triangles: Vec<Triangle>,
+    /// Triangles dropped on reading because their three corners are collinear.
+    pub degenerate_dropped: usize,
+}
+
+/// An axis-aligned box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    pub min: DVec3,
+    pub max: DVec3,
+}
+
+impl Bounds {
+    pub fn center(&self) -> DVec3 {
+        (self.min + self.max) * 0.5
+    }
+
+    pub fn size(&self) -> DVec3 {
+        self.max - self.min
+    }
+}
+
+impl Mesh {
+    /// The box around every vertex; `None` for an empty mesh.
+    pub fn bounds(&self) -> Option<Bounds> {
+        let mut corners = self.triangles.iter().flat_map(|t| t.corners());
+        let first = corners.next()?;
+        let (min, max) = corners.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p)));
+        Some(Bounds { min, max })
+    }
+}

@@ -1,0 +1,77 @@
+use super::subdivide;
+use crate::mesh::{Hit, PlanarIndex};
+use crate::pattern::Path2;
+use glam::DVec2;
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ProjectionError {
+    #[error(
+        "the pattern misses the mandrel: none of its {points} points meets the mesh (the pattern \
+         spans {pattern_min:?}..{pattern_max:?}, the mesh's footprint {mesh_min:?}..{mesh_max:?}, \
+         in the plane across the direction)"
+    )]
+    MissesMesh { points: usize, pattern_min: [f64; 2], pattern_max: [f64; 2], mesh_min: [f64; 2], mesh_max: [f64; 2] },
+    #[error("the pattern's projected runs are all single points: nothing can be extruded")]
+    NothingToPrint,
+    #[error("--max-segment must be a positive length, not {0}")]
+    BadMaxSegment(f64),
+}
+
+/// The pattern on the mesh, in the mesh's coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Projection {
+    /// Continuous runs: a run ends where a ray misses the mesh, so nothing is extruded across a gap.
+    pub runs: Vec<Vec<Hit>>,
+    /// Points cast, after subdivision.
+    pub points: usize,
+    /// Points whose ray met nothing.
+    pub missed: usize,
+}
+
+/// Subdivides each path and casts every point along the index's direction.
+pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result<Projection, ProjectionError> {
+    if !(max_segment > 0.0 && max_segment.is_finite()) {
+        return Err(ProjectionError::BadMaxSegment(max_segment));
+    }
+    let mut projection = Projection { runs: Vec::new(), points: 0, missed: 0 };
+    let mut lo = DVec2::splat(f64::INFINITY);
+    let mut hi = DVec2::splat(f64::NEG_INFINITY);
+    for path in paths {
+        let mut run: Vec<Hit> = Vec::new();
+        for q in subdivide(path, max_segment) {
+            projection.points += 1;
+            lo = lo.min(q);
+            hi = hi.max(q);
+            match index.first_hit(q) {
+                Some(hit) => run.push(hit),
+                None => {
+                    projection.missed += 1;
+                    close_run(&mut projection.runs, &mut run);
+                }
+            }
+        }
+        close_run(&mut projection.runs, &mut run);
+    }
+    if projection.missed == projection.points {
+        let (mesh_min, mesh_max) = index.footprint();
+        return Err(ProjectionError::MissesMesh {
+            points: projection.points,
+            pattern_min: lo.to_array(),
+            pattern_max: hi.to_array(),
+            mesh_min: mesh_min.to_array(),
+            mesh_max: mesh_max.to_array(),
+        });
+    }
+    if projection.runs.is_empty() {
+        return Err(ProjectionError::NothingToPrint);
+    }
+    Ok(projection)
+}
+
+/// Keeps a run that has a segment to extrude; a lone point has none.
+fn close_run(runs: &mut Vec<Vec<Hit>>, run: &mut Vec<Hit>) {
+    let done = std::mem::take(run);
+    if done.len() >= 2 {
+        runs.push(done);
+    }
+}
