@@ -94,11 +94,9 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
                 w.unretract();
             }
             w.unretract();
-            for pair in path.windows(2) {
-                let volume = pair[0].distance(pair[1]) * bead_area;
-                let filament = volume * e_per_mm3;
-                filament_mm += volume / filament_area;
-                w.extrude(pair[1], print_feed, filament);
+            for point in &path[1..] {
+                let length = w.extrude(*point, print_feed, bead_area * e_per_mm3);
+                filament_mm += length * bead_area / filament_area;
                 extrusions += 1;
             }
         }

@@ -84,24 +84,31 @@ impl GcodeWriter {
         format!(" E{}", fixed(value, 5))
     }
 
-    fn go(&mut self, code: &str, to: DVec3, feed: f64, extrude: Option<f64>) {
+    /// Moves to `to` as written (3 decimals), extruding `e_per_mm` for each mm of the written
+    /// move, so that the file's E always agrees with the file's own geometry.
+    fn go(&mut self, code: &str, to: DVec3, feed: f64, e_per_mm: Option<f64>) -> f64 {
+        let to = (to * 1000.0).round() / 1000.0;
+        let length = self.position.distance(to);
+        let extrude = e_per_mm.map(|r| r * length);
         let mut text = code.to_string();
         text.push_str(&self.feed_word(feed));
         let _ = write!(text, " X{} Y{} Z{}", fixed(to.x, 3), fixed(to.y, 3), fixed(to.z, 3));
         if let Some(delta) = extrude {
             text.push_str(&self.e_word(delta));
         }
-        self.seconds += self.position.distance(to) / (feed / 60.0);
+        self.seconds += length / (feed / 60.0);
         self.position = to;
         self.line(&text);
+        length
     }
 
     pub fn travel(&mut self, to: DVec3, feed: f64) {
         self.go("G0", to, feed, None);
     }
 
-    pub fn extrude(&mut self, to: DVec3, feed: f64, filament_mm: f64) {
-        self.go("G1", to, feed, Some(filament_mm));
+    /// Returns the length of the move as written.
+    pub fn extrude(&mut self, to: DVec3, feed: f64, e_per_mm: f64) -> f64 {
+        self.go("G1", to, feed, Some(e_per_mm))
     }
 
     pub fn retract(&mut self) {

@@ -1,0 +1,193 @@
+//! The filter end to end, on mandrels sliced by CuraEngine: what a user's combined file must be.
+
+mod common;
+use common::*;
+use std::f64::consts::PI;
+
+/// Header lines the tool may rewrite (README: "Lines the tool rewrites").
+const REWRITTEN: [&str; 4] = [";LAYER_COUNT:", ";TIME:", ";Filament used:", ";M"];
+
+struct Expect {
+    offset: [f64; 3],
+    layer_height: f64,
+    line_width: f64,
+    filament_diameter: f64,
+    layers: usize,
+}
+
+const CURA_DEFAULTS: Expect =
+    Expect { offset: [117.5, 117.5, 0.0], layer_height: 0.2, line_width: 0.4, filament_diameter: 1.75, layers: 1 };
+
+/// Every property of must-show 1, checked on the bytes the tool wrote.
+fn check_combined(input: &str, output: &str, oracle: &Oracle, expect: &Expect) {
+    let block = block_lines(input, output);
+    let in_lines: Vec<&str> = input.lines().collect();
+    let out_lines: Vec<&str> = output.lines().collect();
+
+    // The mandrel's lines are unchanged, but for the listed header rewrites.
+    let outside = (0..block.start).chain(block.end..out_lines.len());
+    for (i, o) in outside.enumerate() {
+        let (a, b) = (in_lines[i], out_lines[o]);
+        if a != b {
+            assert!(REWRITTEN.iter().any(|p| a.starts_with(p)), "mandrel line {} changed: {a:?} -> {b:?}", i + 1);
+        }
+    }
+    let count = |text: &[&str]| -> i64 {
+        text.iter().find_map(|l| l.strip_prefix(";LAYER_COUNT:")).unwrap().parse().unwrap()
+    };
+    assert_eq!(count(&out_lines), count(&in_lines) + expect.layers as i64);
+    let new_layers = out_lines[block.clone()].iter().filter(|l| l.starts_with(";LAYER:")).count();
+    assert_eq!(new_layers, expect.layers);
+
+    let all = moves(output);
+    let in_block: Vec<&Move> = all.iter().filter(|m| block.contains(&m.line)).collect();
+    let layer_of = |line: usize| out_lines[block.start..=line].iter().filter(|l| l.starts_with(";LAYER:")).count();
+    let filament_per_mm3 = 1.0 / (PI * (expect.filament_diameter / 2.0).powi(2));
+    let ratio = expect.line_width * expect.layer_height * filament_per_mm3;
+    let [ox, oy, oz] = expect.offset;
+    let extrusions: Vec<&&Move> = in_block.iter().filter(|m| m.extrudes()).collect();
+    assert!(extrusions.len() > 100, "only {} extrusions", extrusions.len());
+    for m in &extrusions {
+        let [x, y, z] = m.to;
+        let surface = oracle.top_z(x - ox, y - oy).expect("an extrusion point above the mesh") + oz;
+        let k = layer_of(m.line) as f64;
+        let above = z - surface;
+        assert!((above - k * expect.layer_height).abs() <= 0.03, "line {}: {above:.4} mm above the mesh in layer {k}", m.line + 1);
+        assert!(m.xy_length() <= 1.0, "line {}: extrusion of {:.3} mm in XY", m.line + 1, m.xy_length());
+        assert!((m.de - ratio * m.length()).abs() <= 2e-5, "line {}: E {} for {:.4} mm", m.line + 1, m.de, m.length());
+    }
+    // Travels clear every printed point near their path by 0.2 mm.
+    for t in in_block.iter().filter(|m| m.rapid && m.xy_length() > 0.0) {
+        for p in &extrusions {
+            let (a, b, q) = (t.from, t.to, p.to);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let s = (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            let near = (a[0] + s * dx - q[0]).hypot(a[1] + s * dy - q[1]) <= 1.0;
+            let z = a[2] + s * (b[2] - a[2]);
+            assert!(!near || z >= q[2] + 0.2, "travel at line {} passes {:.3} mm over the pattern", t.line + 1, z - q[2]);
+        }
+    }
+    // The end code's retraction still retracts by what it did.
+    let first_after = block.end;
+    let final_in = moves(input).into_iter().find(|m| m.line == block.start && m.de != 0.0);
+    let final_out = all.iter().find(|m| m.line == first_after && m.de != 0.0);
+    let (a, b) = (final_in.expect("Cura's final retraction"), final_out.expect("it is still there"));
+    assert!(a.de < 0.0 && (a.de - b.de).abs() < 1e-9, "final retraction {} became {}", a.de, b.de);
+}
+
+fn run_filter(args: &[&str], gcode: &str) -> String {
+    let out = conformal().args(args).arg(repo(gcode)).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn hilbert_on_the_default_placed_saddle_prints_the_mandrel_then_the_pattern_one_layer_above() {
+    let stl = repo(SADDLE_STL);
+    let output = run_filter(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=24"], SADDLE_GCODE);
+    let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
+    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &CURA_DEFAULTS);
+}
+
+#[test]
+fn points_exactly_on_mesh_edges_and_vertices_land_right() {
+    // The saddle's grid has a vertex every 1.25 mm from 102.5 on the bed. A Hilbert curve of
+    // order 4 with that step, placed on a vertex, has every vertex on a mesh vertex; subdivided to
+    // 1.25/3 mm, every other point on a mesh edge.
+    let stl = repo(SADDLE_STL);
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report.json");
+    let output = run_filter(
+        &[
+            "--mesh",
+            stl.to_str().unwrap(),
+            "--pattern",
+            "hilbert:order=4,size=18.75,center=118.125,118.125",
+            "--report",
+            report.to_str().unwrap(),
+        ],
+        SADDLE_GCODE,
+    );
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(report["missed"], 0, "no ray slips between facets");
+    assert_eq!(report["paths"], 1, "so the curve stays one path");
+    let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
+    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &CURA_DEFAULTS);
+    // The points really are on the grid.
+    let on_grid = moves(&output)
+        .iter()
+        .filter(|m| m.extrudes())
+        .filter(|m| m.to.iter().take(2).all(|c| ((c - 102.5) / 1.25).fract().abs() < 1e-9))
+        .count();
+    assert!(on_grid >= 255, "{on_grid} points on mesh vertices");
+}
+
+#[test]
+fn three_layers_through_stdin_and_stdout() {
+    let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
+    let stl = repo(SADDLE_STL);
+    let out = conformal()
+        .args(["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=20", "--layers", "3", "-"])
+        .write_stdin(input.clone())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let output = String::from_utf8(out.stdout).unwrap();
+    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { layers: 3, ..CURA_DEFAULTS });
+    // Alternate layers run the path backwards, so each starts where the last one ended.
+    let layers: Vec<Vec<[f64; 3]>> = output
+        .split(";LAYER:")
+        .skip_while(|chunk| !chunk.starts_with("68"))
+        .map(|chunk| moves(chunk).iter().filter(|m| m.extrudes()).map(|m| m.to).collect())
+        .collect();
+    assert_eq!(layers.len(), 3);
+    let (first, second) = (&layers[0], &layers[1]);
+    let xy = |p: &[f64; 3]| [p[0], p[1]];
+    let n = first.len();
+    assert_eq!(second.len(), n);
+    assert_eq!((xy(&second[0]), xy(&second[n - 2])), (xy(&first[n - 2]), xy(&first[0])), "layer 2 is layer 1 reversed");
+}
+
+#[test]
+fn a_mesh_moved_in_the_slicer_is_found_without_an_offset() {
+    let stl = repo(SADDLE_STL);
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report.json");
+    let gcode = "tests/fixtures/saddle_moved.gcode";
+    let output = run_filter(
+        &["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=24", "--report", report.to_str().unwrap()],
+        gcode,
+    );
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(report["offset_source"], "detected");
+    let offset: Vec<f64> = report["offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(offset.iter().zip([137.5, 107.5, 0.0]).all(|(a, b)| (a - b).abs() < 1e-6), "{offset:?}");
+    assert!(report["fit_residual_mm"].as_f64().unwrap() < 0.3);
+    let input = std::fs::read_to_string(repo(gcode)).unwrap();
+    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { offset: [137.5, 107.5, 0.0], ..CURA_DEFAULTS });
+}
+
+#[test]
+fn the_wrong_stl_for_a_gcode_is_refused() {
+    for (wrong, why) in [("tests/fixtures/cube20.stl", "another part"), ("tests/fixtures/saddle_rotated.stl", "rotated 90°")] {
+        let out = conformal()
+            .args(["--mesh", repo(wrong).to_str().unwrap(), "--pattern", "hilbert", repo(SADDLE_GCODE).to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{why}: {err}");
+        assert!(err.contains("does not match the G-code") && err.contains("--offset"), "{why}: {err}");
+        assert!(out.stdout.is_empty());
+    }
+}
+
+#[test]
+fn a_given_offset_is_used_as_given() {
+    let stl = repo(SADDLE_STL);
+    let output = run_filter(
+        &["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=10", "--offset", "117.5,117.5,0.5"],
+        SADDLE_GCODE,
+    );
+    let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
+    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { offset: [117.5, 117.5, 0.5], ..CURA_DEFAULTS });
+}
