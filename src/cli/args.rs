@@ -1,26 +1,24 @@
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser};
 use glam::DVec3;
 use std::path::PathBuf;
 
-/// Drape 2-D patterns over a curved part and append them, as non-planar layers, to the part's own
-/// slicer G-code.
+/// How the binary was called: the filter, or a subcommand.
 ///
-/// The filter reads the mandrel's G-code (a file, or stdin), the STL it was sliced from, and one or
-/// more patterns, and writes one file that prints the mandrel as sliced and then the patterns.
-#[derive(Debug, Parser)]
-#[command(name = "conformal", version, args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
-pub struct Cli {
-    #[command(subcommand)]
-    pub command: Option<Command>,
-    #[command(flatten)]
-    pub filter: FilterArgs,
+/// The two are parsed apart (the first word picks one) because the filter takes a bare INPUT
+/// path beside its options, which clap cannot mix with subcommands in one derived parser.
+pub enum Invocation {
+    Filter(FilterArgs),
+    Project(ProjectArgs),
 }
 
-#[derive(Debug, Subcommand)]
-pub enum Command {
-    /// Project patterns onto the mesh, in its own coordinates, and write the points as CSV
-    /// (path,x,y,z,nx,ny,nz).
-    Project(ProjectArgs),
+pub fn parse() -> Invocation {
+    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if args.get(1).is_some_and(|a| a == "project") {
+        args.remove(1);
+        Invocation::Project(ProjectArgs::parse_from(args))
+    } else {
+        Invocation::Filter(FilterArgs::parse_from(args))
+    }
 }
 
 /// What both the filter and `project` need to cast patterns onto a mesh.
@@ -47,7 +45,17 @@ pub struct Projection {
     pub report: Option<PathBuf>,
 }
 
-#[derive(Debug, Args)]
+/// Drape 2-D patterns over a curved part and append them, as non-planar layers, to the part's own
+/// slicer G-code.
+///
+/// The filter reads the mandrel's G-code (a file, or stdin), the STL it was sliced from, and one or
+/// more patterns, and writes one file that prints the mandrel as sliced and then the patterns.
+#[derive(Debug, Parser)]
+#[command(
+    name = "conformal",
+    version,
+    after_help = "Commands:\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)"
+)]
 pub struct FilterArgs {
     /// The mandrel's G-code; `-` or nothing reads stdin.
     #[arg(value_name = "INPUT")]
@@ -79,7 +87,11 @@ pub struct FilterArgs {
     pub initial_layer_height: Option<f64>,
 }
 
-#[derive(Debug, Args)]
+/// Project patterns onto the mesh, in its own coordinates, and write the points as CSV
+/// (path,x,y,z,nx,ny,nz): `path` numbers continuous runs, x,y,z is where the ray met the mesh,
+/// n the unit face normal there.
+#[derive(Debug, Parser)]
+#[command(name = "conformal project", version)]
 pub struct ProjectArgs {
     #[command(flatten)]
     pub projection: Projection,

@@ -7,13 +7,11 @@ mod output;
 mod project;
 mod report;
 
-use clap::Parser;
 use conformal::Error;
 
 pub fn run() -> Result<(), Error> {
-    let cli = args::Cli::parse();
-    match cli.command {
-        Some(args::Command::Project(args)) => project::run(&args),
-        None => filter::run(&cli.filter),
+    match args::parse() {
+        args::Invocation::Project(args) => project::run(&args),
+        args::Invocation::Filter(args) => filter::run(&args),
     }
 }

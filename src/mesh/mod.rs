@@ -17,7 +17,7 @@ use glam::DVec3;
 ///
 /// Vertices stay f32, as binary STL stores them: every f32 converts to f64 exactly, so nothing is
 /// lost, and the mesh takes half the memory of an f64 copy.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Mesh {
     pub triangles: Vec<Triangle>,
     /// Triangles dropped on reading because their three corners are collinear.

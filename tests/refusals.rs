@@ -1,0 +1,108 @@
+//! Bad input is refused: a message naming it, exit status 1 (not a panic's 101), nothing on
+//! stdout, and an existing `-o` file left exactly as it was.
+
+mod common;
+use common::*;
+use std::path::Path;
+
+const OLD: &[u8] = b"an earlier result\n";
+
+/// Runs the filter with `-o` over an existing file and checks the refusal.
+fn refused(args: &[&str], stdin: Option<&[u8]>, names: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("combined.gcode");
+    std::fs::write(&target, OLD).unwrap();
+    let mut cmd = conformal();
+    cmd.args(args).arg("-o").arg(&target);
+    if let Some(bytes) = stdin {
+        cmd.write_stdin(bytes.to_vec());
+    }
+    let out = cmd.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+    assert!(out.stdout.is_empty(), "{args:?} wrote to stdout");
+    assert!(!err.contains("panicked"), "{err}");
+    for name in names {
+        assert!(err.contains(name), "{args:?}: the message {err:?} does not name {name:?}");
+    }
+    assert_eq!(std::fs::read(&target).unwrap(), OLD, "{args:?} touched the -o file");
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(leftovers.len(), 1, "a temporary file was left behind");
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A filter run over the saddle's G-code with `mesh` and `pattern`.
+fn with(mesh: &str, pattern: &str) -> Vec<String> {
+    vec!["--mesh".into(), mesh.into(), "--pattern".into(), pattern.into(), path(&repo(SADDLE_GCODE)).into()]
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+#[test]
+fn broken_or_missing_meshes() {
+    let dir = tempfile::tempdir().unwrap();
+    let saddle = std::fs::read(repo(SADDLE_STL)).unwrap();
+    let truncated = dir.path().join("truncated.stl");
+    std::fs::write(&truncated, &saddle[..saddle.len() - 30]).unwrap();
+    let empty = dir.path().join("empty.stl");
+    std::fs::write(&empty, b"").unwrap();
+    let nan = dir.path().join("nan.stl");
+    let mut bytes = saddle.clone();
+    bytes[84 + 50 * 7 + 16..84 + 50 * 7 + 20].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&nan, bytes).unwrap();
+    let missing = dir.path().join("missing.stl");
+    let cases = [
+        (&truncated, vec!["truncated.stl", "truncated"]),
+        (&empty, vec!["empty.stl", "empty"]),
+        (&nan, vec!["nan.stl", "triangle 7", "non-finite"]),
+        (&missing, vec!["missing.stl", "No such file"]),
+    ];
+    for (mesh, names) in cases {
+        refused(&strs(&with(path(mesh), "hilbert")), None, &names);
+    }
+}
+
+#[test]
+fn gcode_that_is_not_a_sliced_print() {
+    let stl = path(&repo(SADDLE_STL)).to_string();
+    let mut noise = Vec::new();
+    let mut x: u32 = 12345;
+    for _ in 0..50_000 {
+        x = x.wrapping_mul(1_103_515_245).wrapping_add(12345);
+        noise.push((x >> 16) as u8);
+    }
+    let args = ["--mesh", &stl, "--pattern", "hilbert"];
+    refused(&args, Some(&noise), &["<stdin>", "no layers"]);
+    let layerless = b";FLAVOR:Marlin\nG28\nG1 X10 Y10 Z0.2 E1\nM104 S0\n";
+    refused(&args, Some(layerless), &["<stdin>", "no layers"]);
+    refused(&args, Some(b"GCDE\x01\x00\x00\x00"), &["binary G-code"]);
+    refused(&args, Some(b""), &["<stdin>", "empty"]);
+}
+
+#[test]
+fn unknown_patterns_and_parameters_list_what_is_accepted() {
+    let stl = path(&repo(SADDLE_STL)).to_string();
+    refused(&strs(&with(&stl, "peano:order=3")), None, &["peano", "hilbert"]);
+    refused(&strs(&with(&stl, "hilbert:ordr=3")), None, &["ordr", "order, size, center, rotate"]);
+    refused(&strs(&with(&stl, "hilbert:order=13")), None, &["order=13", "1 to 12"]);
+    refused(&strs(&with(&stl, "hilbert:size=-5")), None, &["size=-5", "positive"]);
+}
+
+#[test]
+fn a_pattern_beside_the_mandrel() {
+    let stl = path(&repo(SADDLE_STL)).to_string();
+    refused(&strs(&with(&stl, "hilbert:order=3,size=20,center=20,20")), None, &["misses the mandrel", "center=20,20"]);
+}
+
+#[test]
+fn a_zero_or_malformed_direction() {
+    let stl = path(&repo(SADDLE_STL)).to_string();
+    let mut args = with(&stl, "hilbert");
+    args.extend(["--direction".into(), "0,0,0".into()]);
+    refused(&strs(&args), None, &["direction", "non-zero"]);
+}
