@@ -84,14 +84,17 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
         w.line(";TYPE:SKIN");
         for path in &layer.paths {
             let start = path[0];
-            if w.position().distance(start) > 1e-9 {
-                let here = w.position();
+            let here = w.position();
+            let straight_up = here.truncate().distance(start.truncate()) < 1e-6 && start.z >= here.z;
+            if straight_up {
+                // The next layer starts right above where the last one ended.
+                w.travel(start, travel_feed);
+            } else {
                 w.retract();
                 let clear = settings.travel_z.max(here.z);
                 w.travel(DVec3::new(here.x, here.y, clear), travel_feed);
                 w.travel(DVec3::new(start.x, start.y, clear), travel_feed);
                 w.travel(start, travel_feed);
-                w.unretract();
             }
             w.unretract();
             for point in &path[1..] {

@@ -215,3 +215,90 @@ fn tri_min(t: &[DVec2; 3]) -> DVec2 {
 fn tri_max(t: &[DVec2; 3]) -> DVec2 {
     t[0].max(t[1]).max(t[2])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Triangle;
+    use glam::Vec3;
+    use proptest::prelude::*;
+
+    /// An n × n grid of unit squares at height z(x, y), each split along its diagonal.
+    fn grid(n: usize, z: impl Fn(f32, f32) -> f32) -> Mesh {
+        let at = |i: usize, j: usize| Vec3::new(i as f32, j as f32, z(i as f32, j as f32));
+        let mut triangles = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                triangles.push(Triangle([a, b, c]));
+                triangles.push(Triangle([a, c, d]));
+            }
+        }
+        Mesh { triangles, degenerate_dropped: 0 }
+    }
+
+    fn down() -> Frame {
+        Frame::new(DVec3::NEG_Z).unwrap()
+    }
+
+    #[test]
+    fn points_on_edges_and_vertices_hit_at_the_right_height() {
+        let mesh = grid(8, |x, y| 0.25 * x + 0.5 * y);
+        let index = PlanarIndex::build(&mesh, down());
+        // Every vertex, every edge midpoint, every diagonal point of the grid.
+        for i in 0..=16 {
+            for j in 0..=16 {
+                let q = DVec2::new(i as f64 * 0.5, j as f64 * 0.5);
+                let hit = index.first_hit(q).unwrap_or_else(|| panic!("{q} slipped through"));
+                assert_eq!(hit.point.z, 0.25 * q.x + 0.5 * q.y, "at {q}");
+                assert!((hit.normal.z - (1.0 / (1.0 + 0.0625 + 0.25f64).sqrt())).abs() < 1e-12);
+            }
+        }
+        assert_eq!(index.first_hit(DVec2::new(8.0 + 1e-12, 3.0)), None);
+        assert_eq!(index.first_hit(DVec2::new(-1e-300, 3.0)), None);
+    }
+
+    #[test]
+    fn the_first_surface_along_the_direction_wins() {
+        let mut mesh = grid(4, |_, _| 1.0);
+        mesh.triangles.extend(grid(4, |_, _| 3.0).triangles);
+        let q = DVec2::new(1.5, 2.5);
+        assert_eq!(PlanarIndex::build(&mesh, down()).first_hit(q).unwrap().point.z, 3.0);
+        let up = Frame::new(DVec3::Z).unwrap();
+        let from_below = PlanarIndex::build(&mesh, up).first_hit(up.to_plane(DVec3::new(1.5, 2.5, 0.0))).unwrap();
+        assert_eq!(from_below.point.z, 1.0);
+        assert!(from_below.normal.z < 0.0, "the normal faces the incoming ray");
+    }
+
+    #[test]
+    fn distance_queries_see_walls_that_rays_cannot_enter() {
+        let wall = Mesh { triangles: vec![Triangle([Vec3::ZERO, Vec3::X * 4.0, Vec3::new(0.0, 0.0, 4.0)])], degenerate_dropped: 0 };
+        let index = PlanarIndex::build(&wall, down());
+        assert_eq!(index.first_hit(DVec2::new(1.0, 0.0)), None);
+        let d = index.distance_within(DVec3::new(1.0, 0.2, 1.0), 1.0).unwrap();
+        assert!((d - 0.2).abs() < 1e-12);
+        assert_eq!(index.distance_within(DVec3::new(1.0, 2.0, 1.0), 1.0), None);
+    }
+
+    proptest! {
+        /// On a bumpy grid, a hit always lies on the triangle it names, at the plane point asked,
+        /// to within 1e-6 mm; and nothing inside the grid's square misses.
+        #[test]
+        fn hits_lie_on_their_triangle(x in 0.0f64..6.0, y in 0.0f64..6.0, dx in -0.5f64..0.5, dy in -0.5f64..0.5) {
+            let mesh = grid(6, |x, y| (x * 1.3).sin() + (y * 0.7).cos());
+            let frame = Frame::new(DVec3::new(dx, dy, -1.0)).unwrap();
+            let index = PlanarIndex::build(&mesh, frame);
+            let surface = DVec3::new(x, y, 0.0);
+            let q = frame.to_plane(surface);
+            if let Some(hit) = index.first_hit(q) {
+                prop_assert!((frame.to_plane(hit.point) - q).length() < 1e-9);
+                let t = &mesh.triangles[hit.triangle as usize];
+                prop_assert!(t.closest_point(hit.point).distance(hit.point) < 1e-6);
+            } else {
+                // A slanted ray through an interior point may leave the grid's footprint only
+                // near its border.
+                prop_assert!(x < 1.0 || y < 1.0 || x > 5.0 || y > 5.0);
+            }
+        }
+    }
+}
