@@ -27,7 +27,7 @@ fn saddle_stl(path: &std::path::Path, n: usize) {
 
 fn project_csv(stl: &std::path::Path, extra: &[&str]) -> Vec<Vec<f64>> {
     let out = conformal()
-        .args(["project", "--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=5,size=26,rotate=17"])
+        .args(["project", "--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=5,size=22,rotate=17"])
         .args(extra)
         .output()
         .unwrap();
