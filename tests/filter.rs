@@ -68,6 +68,12 @@ fn check_combined(input: &str, output: &str, oracle: &Oracle, expect: &Expect) {
         }
     }
     // The end code's retraction still retracts by what it did.
+    if in_lines[block.start] == "G10" {
+        let block_text = &out_lines[block.clone()];
+        let last = block_text.iter().rposition(|l| *l == "G10" || *l == "G11");
+        assert!(last.is_none_or(|i| block_text[i] == "G11"), "the block leaves the filament retracted");
+        return;
+    }
     let first_after = block.end;
     let final_in = moves(input).into_iter().find(|m| m.line == block.start && m.de != 0.0);
     let final_out = all.iter().find(|m| m.line == first_after && m.de != 0.0);
@@ -190,4 +196,88 @@ fn a_given_offset_is_used_as_given() {
     );
     let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
     check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { offset: [117.5, 117.5, 0.5], ..CURA_DEFAULTS });
+}
+
+fn report_of(args: &[&str], gcode: &str) -> (String, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report.json");
+    let mut all: Vec<&str> = args.to_vec();
+    all.extend(["--report", report.to_str().unwrap()]);
+    let output = run_filter(&all, gcode);
+    (output, serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap())
+}
+
+fn header_value(text: &str, key: &str) -> f64 {
+    let line = text.lines().find_map(|l| l.strip_prefix(key)).unwrap();
+    line.trim().trim_end_matches('m').parse().unwrap()
+}
+
+#[test]
+fn real_header_values_are_brought_up_to_date_and_settings_pass_through() {
+    let gcode = "tests/fixtures/saddle_cura_gui_like.gcode";
+    let stl = repo(SADDLE_STL);
+    let (output, report) = report_of(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=24"], gcode);
+    let input = std::fs::read_to_string(repo(gcode)).unwrap();
+    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &CURA_DEFAULTS);
+    let seconds = report["print_time_s"].as_f64().unwrap();
+    let metres = report["filament_mm"].as_f64().unwrap() / 1000.0;
+    assert!(seconds > 10.0 && metres > 0.005);
+    assert_eq!(header_value(&output, ";TIME:"), (header_value(&input, ";TIME:") + seconds).round());
+    let used = header_value(&output, ";Filament used:");
+    assert!((used - header_value(&input, ";Filament used:") - metres).abs() < 1e-5);
+    assert!(header_value(&output, ";MAXZ:") >= header_value(&input, ";MAXZ:"));
+    // The saved file's settings block still ends the file, unchanged.
+    let tail = |t: &str| t.lines().skip_while(|l| !l.starts_with(";End of Gcode")).collect::<Vec<_>>().join("\n");
+    assert_eq!(tail(&output), tail(&input));
+    assert!(tail(&output).contains(";SETTING_3"));
+}
+
+#[test]
+fn command_line_placeholders_stay_placeholders() {
+    let stl = repo(SADDLE_STL);
+    let output = run_filter(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=20"], SADDLE_GCODE);
+    assert!(output.starts_with(";FLAVOR:Marlin\n;TIME:6666\n;Filament used: 0m\n;Layer height: 0.2\n;MINX:2.14748e+06\n"));
+}
+
+#[test]
+fn a_mandrel_on_a_raft_is_placed_on_the_raft() {
+    let gcode = "tests/fixtures/cube_ender3_raft.gcode";
+    let stl = repo("tests/fixtures/cube20.stl");
+    let (output, report) = report_of(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=16"], gcode);
+    let offset: Vec<f64> = report["offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    // Layer 0 prints at Z1.13 with 0.2 mm layers: the cube's bottom is at 0.93, its top at 20.93,
+    // where the last of its 100 layers prints.
+    assert!((offset[2] - 0.93).abs() < 1e-9, "{offset:?}");
+    let input = std::fs::read_to_string(repo(gcode)).unwrap();
+    let expect = Expect { offset: [offset[0], offset[1], offset[2]], ..CURA_DEFAULTS };
+    check_combined(&input, &output, &Oracle::load("tests/fixtures/cube20.stl"), &expect);
+}
+
+#[test]
+fn relative_extrusion_and_firmware_retraction_are_kept() {
+    let gcode = "tests/fixtures/cube_ender3_relE_fwretract.gcode";
+    let stl = repo("tests/fixtures/cube20.stl");
+    let output = run_filter(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=16,center=127.5,127.5,rotate=45"], gcode);
+    let input = std::fs::read_to_string(repo(gcode)).unwrap();
+    check_combined(&input, &output, &Oracle::load("tests/fixtures/cube20.stl"), &Expect { offset: [117.5, 117.5, 0.0], ..CURA_DEFAULTS });
+    let block: Vec<&str> = output.lines().collect::<Vec<_>>()[block_lines(&input, &output)].to_vec();
+    assert!(block.contains(&"G10") && block.contains(&"G11"), "firmware retraction");
+    assert!(!block.iter().any(|l| l.starts_with("G1") && !l.contains('X') && l.contains('E')), "no E-only retraction");
+    assert!(!block.iter().any(|l| l.starts_with("G92")), "relative E needs no reset");
+}
+
+#[test]
+fn crlf_files_keep_their_line_endings() {
+    let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap().replace('\n', "\r\n");
+    let stl = repo(SADDLE_STL);
+    let out = conformal()
+        .args(["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=20"])
+        .write_stdin(input.clone())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let output = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(output.matches('\n').count(), output.matches("\r\n").count(), "a bare LF in the output");
+    assert!(output.len() > input.len());
+    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &CURA_DEFAULTS);
 }

@@ -121,8 +121,7 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
     }
     let seconds = w.seconds();
     let block = w.into_text();
-    let max_z = layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(settings.travel_z, f64::max);
-    let mut splices = header_splices(mandrel, layers.len(), seconds, filament_mm, layers, max_z);
+    let mut splices = header_splices(mandrel, layers.len(), seconds, filament_mm, layers);
     splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.clone().into_bytes() });
     splices.sort_by_key(|s| s.range.start);
     Combined { splices, layers: layers.len(), extrusions, seconds, filament_mm, block }
@@ -137,7 +136,7 @@ fn replace(field: &HeaderField, text: String) -> Splice {
     Splice { range: field.value_range.clone(), bytes: text.into_bytes() }
 }
 
-fn header_splices(mandrel: &Mandrel, new_layers: usize, seconds: f64, filament_mm: f64, layers: &[Layer], max_z: f64) -> Vec<Splice> {
+fn header_splices(mandrel: &Mandrel, new_layers: usize, seconds: f64, filament_mm: f64, layers: &[Layer]) -> Vec<Splice> {
     let mut splices = Vec::new();
     if let Some(count) = &mandrel.layer_count {
         splices.push(replace(count, format!("{}", count.value as i64 + new_layers as i64)));
@@ -154,7 +153,7 @@ fn header_splices(mandrel: &Mandrel, new_layers: usize, seconds: f64, filament_m
     }
     let points = || layers.iter().flat_map(|l| l.paths.iter().flatten());
     let lo = points().fold(DVec3::splat(f64::INFINITY), |m, p| m.min(*p));
-    let hi = points().fold(DVec3::splat(f64::NEG_INFINITY), |m, p| m.max(*p)).max(DVec3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, max_z));
+    let hi = points().fold(DVec3::splat(f64::NEG_INFINITY), |m, p| m.max(*p));
     for (i, field) in mandrel.extent.iter().enumerate() {
         let Some(field) = field.as_ref().filter(|f| !is_placeholder(f)) else { continue };
         let (axis, is_max) = (i % 3, i >= 3);

@@ -94,6 +94,8 @@ pub struct Mandrel {
 const EXTENT_KEYS: [&[u8]; 6] = [b"MINX:", b"MINY:", b"MINZ:", b"MAXX:", b"MAXY:", b"MAXZ:"];
 
 fn field(line: &Line, value: &[u8]) -> Option<HeaderField> {
+    let lead = value.iter().take_while(|b| b.is_ascii_whitespace()).count();
+    let value = &value[lead..];
     let offset = value.as_ptr() as usize - line.text.as_ptr() as usize;
     let trimmed = value.iter().rposition(|b| !b.is_ascii_whitespace()).map_or(0, |i| i + 1);
     let number = value[..trimmed].strip_suffix(b"m").unwrap_or(&value[..trimmed]);
