@@ -216,7 +216,8 @@ fn header_value(text: &str, key: &str) -> f64 {
 fn real_header_values_are_brought_up_to_date_and_settings_pass_through() {
     let gcode = "tests/fixtures/saddle_cura_gui_like.gcode";
     let stl = repo(SADDLE_STL);
-    let (output, report) = report_of(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=24"], gcode);
+    // Wide enough to reach the saddle's high edges, so the pattern tops the mandrel's MAXZ.
+    let (output, report) = report_of(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=29"], gcode);
     let input = std::fs::read_to_string(repo(gcode)).unwrap();
     check_combined(&input, &output, &Oracle::load(SADDLE_STL), &CURA_DEFAULTS);
     let seconds = report["print_time_s"].as_f64().unwrap();
@@ -225,7 +226,7 @@ fn real_header_values_are_brought_up_to_date_and_settings_pass_through() {
     assert_eq!(header_value(&output, ";TIME:"), (header_value(&input, ";TIME:") + seconds).round());
     let used = header_value(&output, ";Filament used:");
     assert!((used - header_value(&input, ";Filament used:") - metres).abs() < 1e-5);
-    assert!(header_value(&output, ";MAXZ:") >= header_value(&input, ";MAXZ:"));
+    assert!(header_value(&output, ";MAXZ:") > header_value(&input, ";MAXZ:"));
     // The saved file's settings block still ends the file, unchanged.
     let tail = |t: &str| t.lines().skip_while(|l| !l.starts_with(";End of Gcode")).collect::<Vec<_>>().join("\n");
     assert_eq!(tail(&output), tail(&input));
