@@ -106,3 +106,14 @@ fn a_zero_or_malformed_direction() {
     args.extend(["--direction".into(), "0,0,0".into()]);
     refused(&strs(&args), None, &["direction", "non-zero"]);
 }
+
+#[test]
+fn patterns_too_fine_to_cast_are_refused_before_any_work() {
+    let stl = path(&repo(SADDLE_STL)).to_string();
+    let mut args = with(&stl, "hilbert:order=4,size=20");
+    args.extend(["--max-segment".into(), "1e-9".into()]);
+    refused(&strs(&args), None, &["--max-segment", "points"]);
+    let mut args = with(&stl, "hilbert:order=4,size=20");
+    args.extend(["--max-segment".into(), "0".into()]);
+    refused(&strs(&args), None, &["--max-segment must be a positive length"]);
+}

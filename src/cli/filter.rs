@@ -9,7 +9,7 @@ use conformal::gcode::placement::{check_fit, detect_offset, PlacementError};
 use conformal::gcode::Mandrel;
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::Footprint;
-use conformal::projection::{project, stack_layers};
+use conformal::projection::{project, stack_layers, MAX_POINTS};
 use conformal::Error;
 use glam::DVec2;
 use std::time::Instant;
@@ -98,6 +98,14 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     }
     report.paths = runs.len();
     report.project_s = clock.elapsed().as_secs_f64();
+    let positions = runs.iter().map(Vec::len).sum::<usize>() as f64 * args.layers as f64;
+    if positions > MAX_POINTS as f64 {
+        return Err(Error::Usage(format!(
+            "{} layers of {} projected points make {positions} moves, more than the {MAX_POINTS} this tool writes",
+            args.layers,
+            report.points - report.missed
+        )));
+    }
 
     let layers = stack_layers(&runs, &frame, offset, layer_height, args.layers as usize);
     let highest = layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);

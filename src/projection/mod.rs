@@ -5,5 +5,5 @@ mod project;
 mod subdivide;
 
 pub use layers::{stack_layers, Layer};
-pub use project::{project, Projection, ProjectionError};
+pub use project::{project, Projection, ProjectionError, MAX_POINTS};
 pub use subdivide::subdivide;

@@ -15,7 +15,15 @@ pub enum ProjectionError {
     NothingToPrint,
     #[error("--max-segment must be a positive length, not {0}")]
     BadMaxSegment(f64),
+    #[error(
+        "subdivided to {max_segment} mm, the pattern would have about {points} points, more than \
+         the {MAX_POINTS} this tool casts; use a larger --max-segment or a smaller pattern"
+    )]
+    TooManyPoints { points: f64, max_segment: f64 },
 }
+
+/// Far beyond any print (an order-12 Hilbert curve has 16.8M vertices), and still within memory.
+pub const MAX_POINTS: usize = 100_000_000;
 
 /// The pattern on the mesh, in the mesh's coordinates.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,6 +40,13 @@ pub struct Projection {
 pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result<Projection, ProjectionError> {
     if !(max_segment > 0.0 && max_segment.is_finite()) {
         return Err(ProjectionError::BadMaxSegment(max_segment));
+    }
+    let points: f64 = paths
+        .iter()
+        .map(|p| 1.0 + p.windows(2).map(|w| (w[0].distance(w[1]) / max_segment).ceil().max(1.0)).sum::<f64>())
+        .sum();
+    if points > MAX_POINTS as f64 {
+        return Err(ProjectionError::TooManyPoints { points, max_segment });
     }
     let mut projection = Projection { runs: Vec::new(), points: 0, missed: 0 };
     let mut lo = DVec2::splat(f64::INFINITY);
