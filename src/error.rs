@@ -18,9 +18,9 @@ pub enum Error {
     #[error("pattern `{spec}`: {source}")]
     Pattern { spec: String, source: SpecError },
     #[error("pattern `{spec}`: {source}")]
-    Projection { spec: String, source: ProjectionError },
+    Projection { spec: String, source: Box<ProjectionError> },
     #[error("G-code {path} with mesh {mesh}: {source}")]
-    Placement { path: String, mesh: String, source: PlacementError },
+    Placement { path: String, mesh: String, source: Box<PlacementError> },
     #[error(transparent)]
     Frame(#[from] FrameError),
     #[error("{0}")]

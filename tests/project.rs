@@ -25,9 +25,12 @@ fn saddle_stl(path: &std::path::Path, n: usize) {
     stl_io::write_stl(&mut file, triangles.iter()).unwrap();
 }
 
-fn project_csv(stl: &std::path::Path, extra: &[&str]) -> Vec<Vec<f64>> {
+/// Inside the ±15 mm saddle however it is turned: 11 × (cos 17° + sin 17°) < 15.
+const ROTATED: &str = "hilbert:order=5,size=22,rotate=17";
+
+fn project_csv(stl: &std::path::Path, pattern: &str, extra: &[&str]) -> Vec<Vec<f64>> {
     let out = conformal()
-        .args(["project", "--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=5,size=22,rotate=17"])
+        .args(["project", "--mesh", stl.to_str().unwrap(), "--pattern", pattern])
         .args(extra)
         .output()
         .unwrap();
@@ -44,7 +47,7 @@ fn every_projected_point_lies_on_the_tessellated_saddle() {
     let stl = dir.path().join("saddle.stl");
     saddle_stl(&stl, 60);
     let oracle = Oracle::load(stl.to_str().unwrap());
-    let rows = project_csv(&stl, &[]);
+    let rows = project_csv(&stl, ROTATED, &[]);
     assert!(rows.len() > 1900, "{} points", rows.len());
     let mut worst: f64 = 0.0;
     for row in &rows {
@@ -63,7 +66,7 @@ fn a_slanted_direction_lands_on_the_first_surface_it_meets() {
     let stl = dir.path().join("saddle.stl");
     saddle_stl(&stl, 30);
     let oracle = Oracle::load(stl.to_str().unwrap());
-    let rows = project_csv(&stl, &["--direction", "0.3,-0.2,-1"]);
+    let rows = project_csv(&stl, ROTATED, &["--direction", "0.3,-0.2,-1"]);
     assert!(rows.len() > 1000);
     for row in &rows {
         // On the surface, and the normal faces back against the ray.
@@ -77,14 +80,7 @@ fn a_slanted_direction_lands_on_the_first_surface_it_meets() {
 fn misses_split_the_path() {
     // A pattern larger than the saddle: the parts off the mesh are dropped, and the runs over it
     // become separate paths.
-    let stl = repo(SADDLE_STL);
-    let out = conformal()
-        .args(["project", "--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=40"])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let text = String::from_utf8(out.stdout).unwrap();
-    let rows: Vec<Vec<f64>> = text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let rows = project_csv(&repo(SADDLE_STL), "hilbert:order=3,size=40", &[]);
     let paths = rows.iter().map(|r| r[0] as usize).max().unwrap() + 1;
     assert!(paths > 1, "{paths} paths");
     assert!(rows.iter().all(|r| r[1].abs() <= 15.0 && r[2].abs() <= 15.0));

@@ -54,7 +54,8 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     let index_build_s = clock.elapsed().as_secs_f64();
     let bounds = mesh.bounds().expect("a read mesh has triangles");
 
-    let placement_error = |source| Error::Placement { path: gcode_name.clone(), mesh: mesh_name.clone(), source };
+    let placement_error =
+        |source| Error::Placement { path: gcode_name.clone(), mesh: mesh_name.clone(), source: Box::new(source) };
     let mut report = Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
     let offset = match args.offset {
         Some(offset) => {
@@ -90,7 +91,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         let mut paths = pattern.paths(&footprint);
         paths.iter_mut().flatten().for_each(|q| *q -= shift);
         let projection = project(&paths, &index, p.max_segment)
-            .map_err(|source| Error::Projection { spec: pattern.spec().to_string(), source })?;
+            .map_err(|source| Error::Projection { spec: pattern.spec().to_string(), source: Box::new(source) })?;
         report.points += projection.points;
         report.missed += projection.missed;
         report.patterns.push(pattern.spec().to_string());

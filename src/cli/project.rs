@@ -28,7 +28,7 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
     let mut csv = String::from("path,x,y,z,nx,ny,nz\n");
     for pattern in &patterns {
         let projection = project(&pattern.paths(&footprint), &index, p.max_segment)
-            .map_err(|source| Error::Projection { spec: pattern.spec().to_string(), source })?;
+            .map_err(|source| Error::Projection { spec: pattern.spec().to_string(), source: Box::new(source) })?;
         for run in &projection.runs {
             for hit in run {
                 let (q, n) = (hit.point, hit.normal);

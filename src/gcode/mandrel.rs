@@ -121,6 +121,15 @@ impl Mandrel {
     }
 }
 
+/// Where a layer ends, and the machine as it stands there: the insertion point, once it is the last.
+struct LayerEnd {
+    offset: usize,
+    eol: Vec<u8>,
+    state: MachineState,
+    elapsed_s: f64,
+    retraction: Option<Retraction>,
+}
+
 #[derive(Default)]
 struct Reader {
     flavor: String,
@@ -135,8 +144,8 @@ struct Reader {
     raft: bool,
     want_first_z: bool,
     first_layer_z: Option<f64>,
-    /// The end of the current layer, once its `;TIME_ELAPSED:` is read, with the state there.
-    layer_end: Option<(usize, Vec<u8>, MachineState, f64, Option<Retraction>)>,
+    /// The end of the current layer, once its `;TIME_ELAPSED:` is read.
+    layer_end: Option<LayerEnd>,
     state: Option<MachineState>,
     retraction: Option<Retraction>,
     outer_wall: bool,
@@ -179,7 +188,13 @@ impl Reader {
             if self.last_layer.is_some() && self.layer_end.is_none() {
                 let elapsed = scan::parse_f64(value).unwrap_or(0.0);
                 let state = *self.state();
-                self.layer_end = Some((line.end, line.ending(file).to_vec(), state, elapsed, self.retraction));
+                self.layer_end = Some(LayerEnd {
+                    offset: line.end,
+                    eol: line.ending(file).to_vec(),
+                    state,
+                    elapsed_s: elapsed,
+                    retraction: self.retraction,
+                });
             }
         } else if let Some(value) = scan::meta(line, b"SETTING_3 ") {
             self.settings_text.push_str(&String::from_utf8_lossy(value));
@@ -270,7 +285,7 @@ impl Reader {
 
     fn finish(self) -> Result<Mandrel, GcodeError> {
         let last_layer = self.last_layer.ok_or(GcodeError::NoLayers)?;
-        let (insertion, eol, state, elapsed_s, retraction) =
+        let LayerEnd { offset: insertion, eol, state, elapsed_s, retraction } =
             self.layer_end.ok_or(GcodeError::NoLayerEnd(last_layer))?;
         let volumetric = self.flavor == "UltiGCode" || self.flavor.contains("Volumetric");
         Ok(Mandrel {
