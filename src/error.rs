@@ -1,9 +1,9 @@
 //! The library's one error type: each variant names the input it concerns.
 
-use crate::gcode::placement::PlacementError;
 use crate::gcode::GcodeError;
-use crate::mesh::frame::FrameError;
+use crate::gcode::placement::PlacementError;
 use crate::mesh::StlError;
+use crate::mesh::frame::FrameError;
 use crate::pattern::SpecError;
 use crate::projection::ProjectionError;
 

@@ -32,9 +32,8 @@ fn check_combined(input: &str, output: &str, oracle: &Oracle, expect: &Expect) {
             assert!(REWRITTEN.iter().any(|p| a.starts_with(p)), "mandrel line {} changed: {a:?} -> {b:?}", i + 1);
         }
     }
-    let count = |text: &[&str]| -> i64 {
-        text.iter().find_map(|l| l.strip_prefix(";LAYER_COUNT:")).unwrap().parse().unwrap()
-    };
+    let count =
+        |text: &[&str]| -> i64 { text.iter().find_map(|l| l.strip_prefix(";LAYER_COUNT:")).unwrap().parse().unwrap() };
     assert_eq!(count(&out_lines), count(&in_lines) + expect.layers as i64);
     let new_layers = out_lines[block.clone()].iter().filter(|l| l.starts_with(";LAYER:")).count();
     assert_eq!(new_layers, expect.layers);
@@ -52,7 +51,11 @@ fn check_combined(input: &str, output: &str, oracle: &Oracle, expect: &Expect) {
         let surface = oracle.top_z(x - ox, y - oy).expect("an extrusion point above the mesh") + oz;
         let k = layer_of(m.line) as f64;
         let above = z - surface;
-        assert!((above - k * expect.layer_height).abs() <= 0.03, "line {}: {above:.4} mm above the mesh in layer {k}", m.line + 1);
+        assert!(
+            (above - k * expect.layer_height).abs() <= 0.03,
+            "line {}: {above:.4} mm above the mesh in layer {k}",
+            m.line + 1
+        );
         assert!(m.xy_length() <= 1.0, "line {}: extrusion of {:.3} mm in XY", m.line + 1, m.xy_length());
         assert!((m.de - ratio * m.length()).abs() <= 2e-5, "line {}: E {} for {:.4} mm", m.line + 1, m.de, m.length());
     }
@@ -64,7 +67,12 @@ fn check_combined(input: &str, output: &str, oracle: &Oracle, expect: &Expect) {
             let s = (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
             let near = (a[0] + s * dx - q[0]).hypot(a[1] + s * dy - q[1]) <= 1.0;
             let z = a[2] + s * (b[2] - a[2]);
-            assert!(!near || z >= q[2] + 0.2, "travel at line {} passes {:.3} mm over the pattern", t.line + 1, z - q[2]);
+            assert!(
+                !near || z >= q[2] + 0.2,
+                "travel at line {} passes {:.3} mm over the pattern",
+                t.line + 1,
+                z - q[2]
+            );
         }
     }
     // The end code's retraction still retracts by what it did.
@@ -161,7 +169,14 @@ fn a_mesh_moved_in_the_slicer_is_found_without_an_offset() {
     let report = dir.path().join("report.json");
     let gcode = "tests/fixtures/saddle_moved.gcode";
     let output = run_filter(
-        &["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=24", "--report", report.to_str().unwrap()],
+        &[
+            "--mesh",
+            stl.to_str().unwrap(),
+            "--pattern",
+            "hilbert:order=4,size=24",
+            "--report",
+            report.to_str().unwrap(),
+        ],
         gcode,
     );
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
@@ -170,14 +185,27 @@ fn a_mesh_moved_in_the_slicer_is_found_without_an_offset() {
     assert!(offset.iter().zip([137.5, 107.5, 0.0]).all(|(a, b)| (a - b).abs() < 1e-6), "{offset:?}");
     assert!(report["fit_residual_mm"].as_f64().unwrap() < 0.3);
     let input = std::fs::read_to_string(repo(gcode)).unwrap();
-    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { offset: [137.5, 107.5, 0.0], ..CURA_DEFAULTS });
+    check_combined(
+        &input,
+        &output,
+        &Oracle::load(SADDLE_STL),
+        &Expect { offset: [137.5, 107.5, 0.0], ..CURA_DEFAULTS },
+    );
 }
 
 #[test]
 fn the_wrong_stl_for_a_gcode_is_refused() {
-    for (wrong, why) in [("tests/fixtures/cube20.stl", "another part"), ("tests/fixtures/saddle_rotated.stl", "rotated 90°")] {
+    for (wrong, why) in
+        [("tests/fixtures/cube20.stl", "another part"), ("tests/fixtures/saddle_rotated.stl", "rotated 90°")]
+    {
         let out = conformal()
-            .args(["--mesh", repo(wrong).to_str().unwrap(), "--pattern", "hilbert", repo(SADDLE_GCODE).to_str().unwrap()])
+            .args([
+                "--mesh",
+                repo(wrong).to_str().unwrap(),
+                "--pattern",
+                "hilbert",
+                repo(SADDLE_GCODE).to_str().unwrap(),
+            ])
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
@@ -195,7 +223,12 @@ fn a_given_offset_is_used_as_given() {
         SADDLE_GCODE,
     );
     let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
-    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { offset: [117.5, 117.5, 0.5], ..CURA_DEFAULTS });
+    check_combined(
+        &input,
+        &output,
+        &Oracle::load(SADDLE_STL),
+        &Expect { offset: [117.5, 117.5, 0.5], ..CURA_DEFAULTS },
+    );
 }
 
 fn report_of(args: &[&str], gcode: &str) -> (String, serde_json::Value) {
@@ -237,7 +270,9 @@ fn real_header_values_are_brought_up_to_date_and_settings_pass_through() {
 fn command_line_placeholders_stay_placeholders() {
     let stl = repo(SADDLE_STL);
     let output = run_filter(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=20"], SADDLE_GCODE);
-    assert!(output.starts_with(";FLAVOR:Marlin\n;TIME:6666\n;Filament used: 0m\n;Layer height: 0.2\n;MINX:2.14748e+06\n"));
+    assert!(
+        output.starts_with(";FLAVOR:Marlin\n;TIME:6666\n;Filament used: 0m\n;Layer height: 0.2\n;MINX:2.14748e+06\n")
+    );
 }
 
 #[test]
@@ -258,9 +293,17 @@ fn a_mandrel_on_a_raft_is_placed_on_the_raft() {
 fn relative_extrusion_and_firmware_retraction_are_kept() {
     let gcode = "tests/fixtures/cube_ender3_relE_fwretract.gcode";
     let stl = repo("tests/fixtures/cube20.stl");
-    let output = run_filter(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=16,center=127.5,127.5,rotate=45"], gcode);
+    let output = run_filter(
+        &["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=16,center=127.5,127.5,rotate=45"],
+        gcode,
+    );
     let input = std::fs::read_to_string(repo(gcode)).unwrap();
-    check_combined(&input, &output, &Oracle::load("tests/fixtures/cube20.stl"), &Expect { offset: [117.5, 117.5, 0.0], ..CURA_DEFAULTS });
+    check_combined(
+        &input,
+        &output,
+        &Oracle::load("tests/fixtures/cube20.stl"),
+        &Expect { offset: [117.5, 117.5, 0.0], ..CURA_DEFAULTS },
+    );
     let block: Vec<&str> = output.lines().collect::<Vec<_>>()[block_lines(&input, &output)].to_vec();
     assert!(block.contains(&"G10") && block.contains(&"G11"), "firmware retraction");
     assert!(!block.iter().any(|l| l.starts_with("G1") && !l.contains('X') && l.contains('E')), "no E-only retraction");

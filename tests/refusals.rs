@@ -110,7 +110,9 @@ fn a_zero_or_malformed_direction() {
 #[test]
 fn patterns_too_fine_to_cast_are_refused_before_any_work() {
     let stl = path(&repo(SADDLE_STL)).to_string();
-    for (max, names) in [("1e-9", &["--max-segment", "points"][..]), ("0", &["--max-segment must be a positive length"])] {
+    for (max, names) in
+        [("1e-9", &["--max-segment", "points"][..]), ("0", &["--max-segment must be a positive length"])]
+    {
         let mut args = with(&stl, "hilbert:order=4,size=20");
         args.extend(["--max-segment".into(), max.into()]);
         refused(&strs(&args), None, names);

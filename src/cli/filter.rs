@@ -4,13 +4,13 @@ use super::args::FilterArgs;
 use super::inputs::{display, parse_patterns, read_bytes, read_mesh};
 use super::output::write_output;
 use super::report::Report;
-use conformal::gcode::assemble::{combine, PrintSettings};
-use conformal::gcode::placement::{check_fit, detect_offset, PlacementError};
+use conformal::Error;
 use conformal::gcode::Mandrel;
+use conformal::gcode::assemble::{PrintSettings, combine};
+use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::Footprint;
-use conformal::projection::{project, stack_layers, MAX_POINTS};
-use conformal::Error;
+use conformal::projection::{MAX_POINTS, project, stack_layers};
 use glam::DVec2;
 use std::time::Instant;
 
@@ -41,7 +41,9 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
 
     let layer_height = match args.layer_height.or(mandrel.layer_height).or(mandrel.setting("layer_height")) {
         Some(h) => positive("layer-height", h)?,
-        None => return Err(Error::Usage(format!("G-code {gcode_name} does not say its layer height: give --layer-height"))),
+        None => {
+            return Err(Error::Usage(format!("G-code {gcode_name} does not say its layer height: give --layer-height")));
+        }
     };
     let line_width = positive("line-width", args.line_width.or(mandrel.setting("line_width")).unwrap_or(0.4))?;
     let filament_diameter =
@@ -56,7 +58,8 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
 
     let placement_error =
         |source| Error::Placement { path: gcode_name.clone(), mesh: mesh_name.clone(), source: Box::new(source) };
-    let mut report = Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
+    let mut report =
+        Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
     let offset = match args.offset {
         Some(offset) => {
             report.offset_source = "given";
@@ -64,7 +67,9 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             match check_fit(&mandrel, &index, offset, line_width, layer_height) {
                 Ok(fit) => record_fit(&mut report, fit.residual_mm, fit.samples, fit.misfit),
                 Err(PlacementError::Mismatch { misfit, samples, residual, .. }) => {
-                    eprintln!("conformal: warning: with the given --offset, {misfit} of {samples} outer-wall points are off the mesh");
+                    eprintln!(
+                        "conformal: warning: with the given --offset, {misfit} of {samples} outer-wall points are off the mesh"
+                    );
                     record_fit(&mut report, residual, samples, misfit);
                 }
                 Err(PlacementError::NoWalls) => {}
@@ -109,7 +114,8 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     }
 
     let layers = stack_layers(&runs, &frame, offset, layer_height, args.layers as usize);
-    let highest = layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
+    let highest =
+        layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
     let settings = PrintSettings {
         layer_height,
         line_width,
@@ -117,7 +123,8 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         speed_mm_s: speed,
         travel_z: highest + TRAVEL_CLEARANCE_MM,
     };
-    let note = format!("{} layer(s) of {}", layers.len(), patterns.iter().map(|p| p.spec()).collect::<Vec<_>>().join(" + "));
+    let note =
+        format!("{} layer(s) of {}", layers.len(), patterns.iter().map(|p| p.spec()).collect::<Vec<_>>().join(" + "));
     let combined = combine(&mandrel, &layers, &settings, &note);
     report.layers = Some(combined.layers);
     report.extrusions = Some(combined.extrusions);

@@ -4,10 +4,10 @@ use super::args::ProjectArgs;
 use super::inputs::{parse_patterns, read_mesh};
 use super::output::write_output;
 use super::report::Report;
+use conformal::Error;
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::Footprint;
 use conformal::projection::project;
-use conformal::Error;
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -24,7 +24,8 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
     let (min, max) = index.footprint();
     let footprint = Footprint { min, max };
     let clock = Instant::now();
-    let mut report = Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
+    let mut report =
+        Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
     let mut csv = String::from("path,x,y,z,nx,ny,nz\n");
     for pattern in &patterns {
         let projection = project(&pattern.paths(&footprint), &index, p.max_segment)
@@ -32,7 +33,8 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
         for run in &projection.runs {
             for hit in run {
                 let (q, n) = (hit.point, hit.normal);
-                let _ = writeln!(csv, "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", report.paths, q.x, q.y, q.z, n.x, n.y, n.z);
+                let _ =
+                    writeln!(csv, "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", report.paths, q.x, q.y, q.z, n.x, n.y, n.z);
             }
             report.paths += 1;
         }

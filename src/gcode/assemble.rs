@@ -136,7 +136,13 @@ fn replace(field: &HeaderField, text: String) -> Splice {
     Splice { range: field.value_range.clone(), bytes: text.into_bytes() }
 }
 
-fn header_splices(mandrel: &Mandrel, new_layers: usize, seconds: f64, filament_mm: f64, layers: &[Layer]) -> Vec<Splice> {
+fn header_splices(
+    mandrel: &Mandrel,
+    new_layers: usize,
+    seconds: f64,
+    filament_mm: f64,
+    layers: &[Layer],
+) -> Vec<Splice> {
     let mut splices = Vec::new();
     if let Some(count) = &mandrel.layer_count {
         splices.push(replace(count, format!("{}", count.value as i64 + new_layers as i64)));

@@ -17,7 +17,9 @@ pub enum GcodeError {
     Empty,
     #[error("it has no layers: no `;LAYER:n` comment, as Cura writes at each layer (is it G-code from Cura?)")]
     NoLayers,
-    #[error("its last layer (`;LAYER:{0}`) has no `;TIME_ELAPSED:` line to mark its end, where the new layers would go")]
+    #[error(
+        "its last layer (`;LAYER:{0}`) has no `;TIME_ELAPSED:` line to mark its end, where the new layers would go"
+    )]
     NoLayerEnd(i64),
 }
 
@@ -273,7 +275,8 @@ impl Reader {
             (b'G', 91) => state.relative_xyz = true,
             (b'G', 92) => {
                 let p = state.position;
-                state.position = DVec3::new(get(b'X').unwrap_or(p.x), get(b'Y').unwrap_or(p.y), get(b'Z').unwrap_or(p.z));
+                state.position =
+                    DVec3::new(get(b'X').unwrap_or(p.x), get(b'Y').unwrap_or(p.y), get(b'Z').unwrap_or(p.z));
                 state.e = get(b'E').unwrap_or(state.e);
             }
             (b'M', 82) => state.relative_e = false,

@@ -66,8 +66,7 @@ pub fn check_fit(
     line_width: f64,
     layer_height: f64,
 ) -> Result<Fit, PlacementError> {
-    let candidates: Vec<DVec3> =
-        mandrel.outer_walls.iter().flat_map(|[a, b]| [*a, a.lerp(*b, 0.5)]).collect();
+    let candidates: Vec<DVec3> = mandrel.outer_walls.iter().flat_map(|[a, b]| [*a, a.lerp(*b, 0.5)]).collect();
     if candidates.is_empty() {
         return Err(PlacementError::NoWalls);
     }
@@ -97,4 +96,3 @@ pub fn check_fit(
     }
     Ok(fit)
 }
-

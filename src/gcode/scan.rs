@@ -70,7 +70,9 @@ pub fn words(code: &[u8]) -> impl Iterator<Item = (u8, f64)> + '_ {
         let start = at;
         while at < code.len() && matches!(code[at], b'0'..=b'9' | b'.' | b'-' | b'+' | b'e' | b'E') {
             // An exponent only belongs to the number when a digit, sign or dot came before it.
-            if matches!(code[at], b'e' | b'E') && !code.get(at + 1).is_some_and(|c| c.is_ascii_digit() || *c == b'-' || *c == b'+') {
+            if matches!(code[at], b'e' | b'E')
+                && !code.get(at + 1).is_some_and(|c| c.is_ascii_digit() || *c == b'-' || *c == b'+')
+            {
                 break;
             }
             at += 1;

@@ -12,7 +12,7 @@
 
 use super::{Frame, Mesh};
 use glam::{DVec2, DVec3};
-use robust::{orient2d, Coord};
+use robust::{Coord, orient2d};
 
 /// Where a ray met the mesh: a small named struct rather than a tuple.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,13 +54,18 @@ fn coord(p: DVec2) -> Coord<f64> {
 
 impl<'m> PlanarIndex<'m> {
     pub fn build(mesh: &'m Mesh, frame: Frame) -> Self {
-        let flat: Vec<[DVec2; 3]> =
-            mesh.triangles.iter().map(|t| t.corners().map(|p| frame.to_plane(p))).collect();
+        let flat: Vec<[DVec2; 3]> = mesh.triangles.iter().map(|t| t.corners().map(|p| frame.to_plane(p))).collect();
         let winding = flat
             .iter()
             .map(|[a, b, c]| {
                 let area = orient2d(coord(*a), coord(*b), coord(*c));
-                if area > 0.0 { 1 } else if area < 0.0 { -1 } else { 0 }
+                if area > 0.0 {
+                    1
+                } else if area < 0.0 {
+                    -1
+                } else {
+                    0
+                }
             })
             .collect();
         let grid = Grid::build(&flat);
@@ -272,7 +277,10 @@ mod tests {
 
     #[test]
     fn distance_queries_see_walls_that_rays_cannot_enter() {
-        let wall = Mesh { triangles: vec![Triangle([Vec3::ZERO, Vec3::X * 4.0, Vec3::new(0.0, 0.0, 4.0)])], degenerate_dropped: 0 };
+        let wall = Mesh {
+            triangles: vec![Triangle([Vec3::ZERO, Vec3::X * 4.0, Vec3::new(0.0, 0.0, 4.0)])],
+            degenerate_dropped: 0,
+        };
         let index = PlanarIndex::build(&wall, down());
         assert_eq!(index.first_hit(DVec2::new(1.0, 0.0)), None);
         let d = index.distance_within(DVec3::new(1.0, 0.2, 1.0), 1.0).unwrap();

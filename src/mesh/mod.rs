@@ -8,7 +8,7 @@ mod triangle;
 
 pub use frame::Frame;
 pub use index::{Hit, PlanarIndex};
-pub use stl::{read_stl, StlError};
+pub use stl::{StlError, read_stl};
 pub use triangle::Triangle;
 
 use glam::DVec3;

@@ -137,8 +137,11 @@ fn read_ascii(bytes: &[u8]) -> Result<Vec<Triangle>, StlError> {
             return Err(StlError::Unterminated(line));
         }
         let mut reader = Cursor::new(body);
-        let facets = stl_io::create_stl_reader(&mut reader)
-            .map_err(|e| StlError::Ascii { solid, line, message: e.to_string() })?;
+        let facets = stl_io::create_stl_reader(&mut reader).map_err(|e| StlError::Ascii {
+            solid,
+            line,
+            message: e.to_string(),
+        })?;
         for facet in facets {
             let facet = facet.map_err(|e| StlError::Ascii { solid, line, message: e.to_string() })?;
             let [a, b, c] = facet.vertices.map(|v| Vec3::from_array(v.0));
@@ -165,12 +168,7 @@ mod tests {
 
     fn facet(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> String {
         let v = |p: [f32; 3]| format!("      vertex {} {} {}\n", p[0], p[1], p[2]);
-        format!(
-            "  facet normal 0 0 1\n    outer loop\n{}{}{}    endloop\n  endfacet\n",
-            v(a),
-            v(b),
-            v(c)
-        )
+        format!("  facet normal 0 0 1\n    outer loop\n{}{}{}    endloop\n  endfacet\n", v(a), v(b), v(c))
     }
 
     fn binary(triangles: &[[[f32; 3]; 3]], header: &[u8]) -> Vec<u8> {

@@ -37,9 +37,7 @@ impl Pattern {
         let spec = Spec::parse(text)?;
         let (shape, rest) = match spec.name.as_str() {
             "hilbert" => hilbert::from_spec(&spec)?,
-            other => {
-                return Err(SpecError::UnknownPattern { name: other.to_string(), accepted: NAMES.join(", ") })
-            }
+            other => return Err(SpecError::UnknownPattern { name: other.to_string(), accepted: NAMES.join(", ") }),
         };
         let placement = Placement::from_params(&spec, &rest)?;
         Ok(Self { shape, placement, spec: text.to_string() })

@@ -40,8 +40,7 @@ impl Placement {
             placement.size = size;
         }
         if keys.contains(&"center") {
-            placement.center =
-                spec.numbers("center", 2, "two numbers X,Y in mm")?.map(|c| DVec2::new(c[0], c[1]));
+            placement.center = spec.numbers("center", 2, "two numbers X,Y in mm")?.map(|c| DVec2::new(c[0], c[1]));
         }
         if keys.contains(&"rotate") {
             placement.rotate_deg = spec.number("rotate", "an angle in degrees")?.unwrap_or(0.0);

@@ -4,6 +4,6 @@ mod layers;
 mod project;
 mod subdivide;
 
-pub use layers::{stack_layers, Layer};
-pub use project::{project, Projection, ProjectionError, MAX_POINTS};
+pub use layers::{Layer, stack_layers};
+pub use project::{MAX_POINTS, Projection, ProjectionError, project};
 pub use subdivide::subdivide;
