@@ -325,3 +325,33 @@ fn crlf_files_keep_their_line_endings() {
     assert!(output.len() > input.len());
     check_combined(&input, &output, &Oracle::load(SADDLE_STL), &CURA_DEFAULTS);
 }
+
+#[test]
+fn several_patterns_print_in_order_in_the_same_layers() {
+    let stl = repo(SADDLE_STL);
+    let (output, report) = report_of(
+        &[
+            "--mesh",
+            stl.to_str().unwrap(),
+            "--pattern",
+            "hilbert:order=3,size=8,center=110,110",
+            "--pattern",
+            "hilbert:order=2,size=8,center=125,125,rotate=45",
+            "--layers",
+            "2",
+        ],
+        SADDLE_GCODE,
+    );
+    assert_eq!(report["paths"], 2);
+    assert_eq!(report["patterns"].as_array().unwrap().len(), 2);
+    let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
+    check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { layers: 2, ..CURA_DEFAULTS });
+    // Layer 1 prints the first pattern first, around (110, 110); layer 2 runs it all backwards.
+    let firsts: Vec<[f64; 3]> = output
+        .split(";LAYER:")
+        .skip_while(|chunk| !chunk.starts_with("68"))
+        .map(|chunk| moves(chunk).into_iter().find(|m| m.extrudes()).unwrap().to)
+        .collect();
+    assert!(firsts[0][0] < 115.0 && firsts[0][1] < 115.0, "{:?}", firsts[0]);
+    assert!(firsts[1][0] > 120.0 && firsts[1][1] > 120.0, "{:?}", firsts[1]);
+}
