@@ -118,3 +118,11 @@ fn patterns_too_fine_to_cast_are_refused_before_any_work() {
         refused(&strs(&args), None, names);
     }
 }
+
+#[test]
+fn gcode_cut_short_mid_layer() {
+    let stl = path(&repo(SADDLE_STL)).to_string();
+    let whole = std::fs::read(repo(SADDLE_GCODE)).unwrap();
+    let cut = &whole[..whole.len() / 2];
+    refused(&["--mesh", &stl, "--pattern", "hilbert"], Some(cut), &["<stdin>", "TIME_ELAPSED", "cut short"]);
+}

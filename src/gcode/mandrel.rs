@@ -18,7 +18,8 @@ pub enum GcodeError {
     #[error("it has no layers: no `;LAYER:n` comment, as Cura writes at each layer (is it G-code from Cura?)")]
     NoLayers,
     #[error(
-        "its last layer (`;LAYER:{0}`) has no `;TIME_ELAPSED:` line to mark its end, where the new layers would go"
+        "its last layer (`;LAYER:{0}`) has no `;TIME_ELAPSED:` line to mark its end, where the new layers \
+         would go (is the file cut short?)"
     )]
     NoLayerEnd(i64),
 }
