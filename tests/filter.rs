@@ -109,20 +109,8 @@ fn points_exactly_on_mesh_edges_and_vertices_land_right() {
     // order 4 with that step, placed on a vertex, has every vertex on a mesh vertex; subdivided to
     // 1.25/3 mm, every other point on a mesh edge.
     let stl = repo(SADDLE_STL);
-    let dir = tempfile::tempdir().unwrap();
-    let report = dir.path().join("report.json");
-    let output = run_filter(
-        &[
-            "--mesh",
-            stl.to_str().unwrap(),
-            "--pattern",
-            "hilbert:order=4,size=18.75,center=118.125,118.125",
-            "--report",
-            report.to_str().unwrap(),
-        ],
-        SADDLE_GCODE,
-    );
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let pattern = "hilbert:order=4,size=18.75,center=118.125,118.125";
+    let (output, report) = report_of(&["--mesh", stl.to_str().unwrap(), "--pattern", pattern], SADDLE_GCODE);
     assert_eq!(report["missed"], 0, "no ray slips between facets");
     assert_eq!(report["paths"], 1, "so the curve stays one path");
     let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
@@ -165,21 +153,8 @@ fn three_layers_through_stdin_and_stdout() {
 #[test]
 fn a_mesh_moved_in_the_slicer_is_found_without_an_offset() {
     let stl = repo(SADDLE_STL);
-    let dir = tempfile::tempdir().unwrap();
-    let report = dir.path().join("report.json");
     let gcode = "tests/fixtures/saddle_moved.gcode";
-    let output = run_filter(
-        &[
-            "--mesh",
-            stl.to_str().unwrap(),
-            "--pattern",
-            "hilbert:order=4,size=24",
-            "--report",
-            report.to_str().unwrap(),
-        ],
-        gcode,
-    );
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let (output, report) = report_of(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=24"], gcode);
     assert_eq!(report["offset_source"], "detected");
     let offset: Vec<f64> = report["offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     assert!(offset.iter().zip([137.5, 107.5, 0.0]).all(|(a, b)| (a - b).abs() < 1e-6), "{offset:?}");

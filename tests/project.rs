@@ -25,6 +25,15 @@ fn saddle_stl(path: &std::path::Path, n: usize) {
     stl_io::write_stl(&mut file, triangles.iter()).unwrap();
 }
 
+/// The saddle written to a temporary folder (kept alive by the returned guard), and its oracle.
+fn tessellated_saddle(n: usize) -> (tempfile::TempDir, std::path::PathBuf, Oracle) {
+    let dir = tempfile::tempdir().unwrap();
+    let stl = dir.path().join("saddle.stl");
+    saddle_stl(&stl, n);
+    let oracle = Oracle::load(stl.to_str().unwrap());
+    (dir, stl, oracle)
+}
+
 /// Inside the ±15 mm saddle however it is turned: 11 × (cos 17° + sin 17°) < 15.
 const ROTATED: &str = "hilbert:order=5,size=22,rotate=17";
 
@@ -43,10 +52,7 @@ fn project_csv(stl: &std::path::Path, pattern: &str, extra: &[&str]) -> Vec<Vec<
 
 #[test]
 fn every_projected_point_lies_on_the_tessellated_saddle() {
-    let dir = tempfile::tempdir().unwrap();
-    let stl = dir.path().join("saddle.stl");
-    saddle_stl(&stl, 60);
-    let oracle = Oracle::load(stl.to_str().unwrap());
+    let (_dir, stl, oracle) = tessellated_saddle(60);
     let rows = project_csv(&stl, ROTATED, &[]);
     assert!(rows.len() > 1900, "{} points", rows.len());
     let mut worst: f64 = 0.0;
@@ -62,10 +68,7 @@ fn every_projected_point_lies_on_the_tessellated_saddle() {
 
 #[test]
 fn a_slanted_direction_lands_on_the_first_surface_it_meets() {
-    let dir = tempfile::tempdir().unwrap();
-    let stl = dir.path().join("saddle.stl");
-    saddle_stl(&stl, 30);
-    let oracle = Oracle::load(stl.to_str().unwrap());
+    let (_dir, stl, oracle) = tessellated_saddle(30);
     let rows = project_csv(&stl, ROTATED, &["--direction", "0.3,-0.2,-1"]);
     assert!(rows.len() > 1000);
     for row in &rows {

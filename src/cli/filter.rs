@@ -42,7 +42,9 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     let layer_height = match args.layer_height.or(mandrel.layer_height).or(mandrel.setting("layer_height")) {
         Some(h) => positive("layer-height", h)?,
         None => {
-            return Err(Error::Usage(format!("G-code {gcode_name} does not say its layer height: give --layer-height")));
+            return Err(Error::Usage(format!(
+                "G-code {gcode_name} does not say its layer height: give --layer-height"
+            )));
         }
     };
     let line_width = positive("line-width", args.line_width.or(mandrel.setting("line_width")).unwrap_or(0.4))?;
