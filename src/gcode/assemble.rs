@@ -37,8 +37,6 @@ pub struct Combined {
     pub extrusions: usize,
     pub seconds: f64,
     pub filament_mm: f64,
-    /// The conformal block alone, for tests and reports.
-    pub block: String,
 }
 
 impl Combined {
@@ -50,12 +48,6 @@ impl Combined {
             at = splice.range.end;
         }
         out.write_all(&file[at..])
-    }
-
-    pub fn to_bytes(&self, file: &[u8]) -> Vec<u8> {
-        let mut out = Vec::with_capacity(file.len() + self.block.len());
-        self.write_to(file, &mut out).expect("writing to a Vec");
-        out
     }
 }
 
@@ -122,9 +114,9 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
     let seconds = w.seconds();
     let block = w.into_text();
     let mut splices = header_splices(mandrel, layers.len(), seconds, filament_mm, layers);
-    splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.clone().into_bytes() });
+    splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.into_bytes() });
     splices.sort_by_key(|s| s.range.start);
-    Combined { splices, layers: layers.len(), extrusions, seconds, filament_mm, block }
+    Combined { splices, layers: layers.len(), extrusions, seconds, filament_mm }
 }
 
 /// Cura's command line writes these placeholders; only real values are brought up to date.

@@ -61,10 +61,6 @@ impl GcodeWriter {
         self.e
     }
 
-    pub fn feed(&self) -> f64 {
-        self.feed
-    }
-
     pub fn position(&self) -> DVec3 {
         self.position
     }

@@ -72,14 +72,6 @@ impl<'m> PlanarIndex<'m> {
         Self { mesh, frame, flat, winding, grid }
     }
 
-    pub fn frame(&self) -> &Frame {
-        &self.frame
-    }
-
-    pub fn mesh(&self) -> &'m Mesh {
-        self.mesh
-    }
-
     /// The box around the projected mesh: its outline as seen along the rays.
     pub fn footprint(&self) -> (DVec2, DVec2) {
         (self.grid.origin, self.grid.far)

@@ -35,10 +35,6 @@ impl Bounds {
     pub fn center(&self) -> DVec3 {
         (self.min + self.max) * 0.5
     }
-
-    pub fn size(&self) -> DVec3 {
-        self.max - self.min
-    }
 }
 
 impl Mesh {
