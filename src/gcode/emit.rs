@@ -1,7 +1,8 @@
 //! The one place that formats G-code numbers and tracks the extruder while writing new moves:
 //! X/Y/Z with 3 decimals, E with 5, in the file's own extrusion mode and line ending.
 
-use super::mandrel::{MachineState, Retraction};
+use super::machine::MachineState;
+use super::mandrel::Retraction;
 use glam::DVec3;
 use std::fmt::Write as _;
 

@@ -4,6 +4,7 @@
 //! which header values to rewrite) and the machine's state at the insertion point.
 
 use super::cura_settings;
+use super::machine::{Action, MachineState};
 use super::scan::{self, Line};
 use glam::DVec3;
 use std::collections::HashMap;
@@ -29,27 +30,6 @@ pub enum GcodeError {
 pub struct HeaderField {
     pub value_range: Range<usize>,
     pub value: f64,
-}
-
-/// Where the print head and extruder stand at a point of the file.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MachineState {
-    pub position: DVec3,
-    pub e: f64,
-    pub relative_xyz: bool,
-    /// Set by `M83`; `G91` makes E relative too, as in Marlin (see [`MachineState::e_is_relative`]).
-    pub relative_e: bool,
-    pub retracted: bool,
-    /// The modal feed rate (mm/min) that the next move without `F` would use.
-    pub feed: f64,
-    /// The feed rate of the last `G0`, the slicer's travel speed.
-    pub travel_feed: f64,
-}
-
-impl MachineState {
-    pub fn e_is_relative(&self) -> bool {
-        self.relative_e || self.relative_xyz
-    }
 }
 
 /// The slicer's retraction, as the file performs it.
@@ -157,15 +137,7 @@ struct Reader {
 
 impl Reader {
     fn state(&mut self) -> &mut MachineState {
-        self.state.get_or_insert(MachineState {
-            position: DVec3::ZERO,
-            e: 0.0,
-            relative_xyz: false,
-            relative_e: false,
-            retracted: false,
-            feed: 1500.0,
-            travel_feed: 6000.0,
-        })
+        self.state.get_or_insert_with(MachineState::default)
     }
 
     fn line(&mut self, line: &Line, file: &[u8]) {
@@ -225,64 +197,24 @@ impl Reader {
     }
 
     fn code(&mut self, code: &[u8]) {
-        let mut words = scan::words(code);
-        let Some((letter, number)) = words.next() else { return };
-        let rest: Vec<(u8, f64)> = words.filter(|(_, v)| v.is_finite()).collect();
-        let get = |axis: u8| rest.iter().find(|(l, _)| *l == axis).map(|(_, v)| *v);
         let mut state = *self.state();
-        match (letter, number as i64) {
-            (b'G', 0..=3) => {
-                let before = state;
-                let target = |axis: u8, current: f64| match get(axis) {
-                    Some(v) if before.relative_xyz => current + v,
-                    Some(v) => v,
-                    None => current,
-                };
-                let p = before.position;
-                state.position = DVec3::new(target(b'X', p.x), target(b'Y', p.y), target(b'Z', p.z));
-                if let Some(f) = get(b'F') {
-                    state.feed = f;
-                    if number == 0.0 {
-                        state.travel_feed = f;
-                    }
+        match state.execute(code) {
+            Action::Move(step) => {
+                if step.is_retraction() {
+                    let length = -step.extruded;
+                    self.retraction = Some(Retraction { length, feed: state.feed, firmware: false });
+                } else if step.extruded > 0.0 && step.xy_given && self.outer_wall && self.last_layer.is_some() {
+                    self.outer_walls.push([step.from, step.to]);
                 }
-                let moved_xyz = ["X", "Y", "Z"].iter().any(|a| get(a.as_bytes()[0]).is_some());
-                if let Some(e) = get(b'E') {
-                    let delta = if before.e_is_relative() { e } else { e - before.e };
-                    state.e = before.e + delta;
-                    if !moved_xyz && delta < 0.0 {
-                        state.retracted = true;
-                        let feed = state.feed;
-                        self.retraction = Some(Retraction { length: -delta, feed, firmware: false });
-                    } else if delta > 0.0 {
-                        state.retracted = false;
-                        let moved_xy = get(b'X').is_some() || get(b'Y').is_some();
-                        if self.outer_wall && moved_xy && self.last_layer.is_some() {
-                            self.outer_walls.push([before.position, state.position]);
-                        }
-                    }
-                }
-                if self.want_first_z && get(b'Z').is_some() {
+                if self.want_first_z && step.z_given {
                     self.first_layer_z = Some(state.position.z);
                     self.want_first_z = false;
                 }
             }
-            (b'G', 10) => {
-                state.retracted = true;
+            Action::FirmwareRetract => {
                 self.retraction.get_or_insert(Retraction { length: 0.0, feed: 0.0, firmware: true }).firmware = true;
             }
-            (b'G', 11) => state.retracted = false,
-            (b'G', 90) => state.relative_xyz = false,
-            (b'G', 91) => state.relative_xyz = true,
-            (b'G', 92) => {
-                let p = state.position;
-                state.position =
-                    DVec3::new(get(b'X').unwrap_or(p.x), get(b'Y').unwrap_or(p.y), get(b'Z').unwrap_or(p.z));
-                state.e = get(b'E').unwrap_or(state.e);
-            }
-            (b'M', 82) => state.relative_e = false,
-            (b'M', 83) => state.relative_e = true,
-            _ => {}
+            Action::FirmwareUnretract | Action::Other => {}
         }
         self.state = Some(state);
     }

@@ -4,6 +4,7 @@
 pub mod assemble;
 mod cura_settings;
 pub mod emit;
+pub mod machine;
 pub mod mandrel;
 pub mod placement;
 pub mod scan;

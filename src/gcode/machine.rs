@@ -1,0 +1,149 @@
+//! The printer's modal state, advanced one line of code at a time. The mandrel reader and the
+//! planar G-code pattern both follow a file through it, so they agree on what every move does.
+
+use super::scan;
+use glam::DVec3;
+
+/// Where the print head and extruder stand at a point of the file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MachineState {
+    pub position: DVec3,
+    pub e: f64,
+    pub relative_xyz: bool,
+    /// Set by `M83`; `G91` makes E relative too, as in Marlin (see [`MachineState::e_is_relative`]).
+    pub relative_e: bool,
+    pub retracted: bool,
+    /// The modal feed rate (mm/min) that the next move without `F` would use.
+    pub feed: f64,
+    /// The feed rate of the last `G0`, the slicer's travel speed.
+    pub travel_feed: f64,
+}
+
+/// A `G0`–`G3` as executed: arcs are taken by their end point, as the mandrel's bookkeeping needs
+/// no more; the pattern reader refuses them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Move {
+    pub code: u8,
+    pub from: DVec3,
+    pub to: DVec3,
+    /// Filament pushed (negative: pulled back) during the move.
+    pub extruded: f64,
+    pub xy_given: bool,
+    pub z_given: bool,
+}
+
+impl Move {
+    /// A pure E move that pulls filament back.
+    pub fn is_retraction(&self) -> bool {
+        !self.xy_given && !self.z_given && self.extruded < 0.0
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action {
+    Move(Move),
+    /// `G10`
+    FirmwareRetract,
+    /// `G11`
+    FirmwareUnretract,
+    Other,
+}
+
+impl Default for MachineState {
+    /// Marlin's state at power-on: absolute, at the origin.
+    fn default() -> Self {
+        MachineState {
+            position: DVec3::ZERO,
+            e: 0.0,
+            relative_xyz: false,
+            relative_e: false,
+            retracted: false,
+            feed: 1500.0,
+            travel_feed: 6000.0,
+        }
+    }
+}
+
+impl MachineState {
+    pub fn e_is_relative(&self) -> bool {
+        self.relative_e || self.relative_xyz
+    }
+
+    /// Runs the code part of one line (no comment) and says what it did.
+    pub fn execute(&mut self, code: &[u8]) -> Action {
+        let mut words = scan::words(code);
+        let Some((letter, number)) = words.next() else { return Action::Other };
+        let rest: Vec<(u8, f64)> = words.filter(|(_, v)| v.is_finite()).collect();
+        let get = |axis: u8| rest.iter().find(|(l, _)| *l == axis).map(|(_, v)| *v);
+        match (letter, number as i64) {
+            (b'G', 0..=3) if number.fract() == 0.0 => {
+                let before = *self;
+                let target = |axis: u8, current: f64| match get(axis) {
+                    Some(v) if before.relative_xyz => current + v,
+                    Some(v) => v,
+                    None => current,
+                };
+                let p = before.position;
+                self.position = DVec3::new(target(b'X', p.x), target(b'Y', p.y), target(b'Z', p.z));
+                if let Some(f) = get(b'F') {
+                    self.feed = f;
+                    if number == 0.0 {
+                        self.travel_feed = f;
+                    }
+                }
+                let extruded = match get(b'E') {
+                    Some(e) if before.e_is_relative() => e,
+                    Some(e) => e - before.e,
+                    None => 0.0,
+                };
+                self.e = before.e + extruded;
+                let step = Move {
+                    code: number as u8,
+                    from: p,
+                    to: self.position,
+                    extruded,
+                    xy_given: get(b'X').is_some() || get(b'Y').is_some(),
+                    z_given: get(b'Z').is_some(),
+                };
+                if step.is_retraction() {
+                    self.retracted = true;
+                } else if extruded > 0.0 {
+                    self.retracted = false;
+                }
+                Action::Move(step)
+            }
+            (b'G', 10) => {
+                self.retracted = true;
+                Action::FirmwareRetract
+            }
+            (b'G', 11) => {
+                self.retracted = false;
+                Action::FirmwareUnretract
+            }
+            (b'G', 90) => {
+                self.relative_xyz = false;
+                Action::Other
+            }
+            (b'G', 91) => {
+                self.relative_xyz = true;
+                Action::Other
+            }
+            (b'G', 92) => {
+                let p = self.position;
+                self.position =
+                    DVec3::new(get(b'X').unwrap_or(p.x), get(b'Y').unwrap_or(p.y), get(b'Z').unwrap_or(p.z));
+                self.e = get(b'E').unwrap_or(self.e);
+                Action::Other
+            }
+            (b'M', 82) => {
+                self.relative_e = false;
+                Action::Other
+            }
+            (b'M', 83) => {
+                self.relative_e = true;
+                Action::Other
+            }
+            _ => Action::Other,
+        }
+    }
+}
