@@ -4,7 +4,7 @@ use crate::gcode::GcodeError;
 use crate::gcode::placement::PlacementError;
 use crate::mesh::StlError;
 use crate::mesh::frame::FrameError;
-use crate::pattern::SpecError;
+use crate::pattern::PatternError;
 use crate::projection::ProjectionError;
 
 #[derive(Debug, thiserror::Error)]
@@ -16,7 +16,7 @@ pub enum Error {
     #[error("G-code {path}: {source}")]
     Gcode { path: String, source: GcodeError },
     #[error("pattern `{spec}`: {source}")]
-    Pattern { spec: String, source: SpecError },
+    Pattern { spec: String, source: PatternError },
     #[error("pattern `{spec}`: {source}")]
     Projection { spec: String, source: Box<ProjectionError> },
     #[error("G-code {path} with mesh {mesh}: {source}")]

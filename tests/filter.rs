@@ -302,7 +302,7 @@ fn crlf_files_keep_their_line_endings() {
 }
 
 #[test]
-fn several_patterns_print_in_order_in_the_same_layers() {
+fn several_patterns_print_in_the_given_order_in_the_same_layers() {
     let stl = repo(SADDLE_STL);
     let (output, report) = report_of(
         &[
@@ -314,10 +314,12 @@ fn several_patterns_print_in_order_in_the_same_layers() {
             "hilbert:order=2,size=8,center=125,125,rotate=45",
             "--layers",
             "2",
+            "--order",
+            "given",
         ],
         SADDLE_GCODE,
     );
-    assert_eq!(report["paths"], 2);
+    assert_eq!(report["paths"], 4, "two paths in each of two layers");
     assert_eq!(report["patterns"].as_array().unwrap().len(), 2);
     let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
     check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { layers: 2, ..CURA_DEFAULTS });

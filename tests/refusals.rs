@@ -88,9 +88,9 @@ fn gcode_that_is_not_a_sliced_print() {
 fn unknown_patterns_and_parameters_list_what_is_accepted() {
     let stl = path(&repo(SADDLE_STL)).to_string();
     refused(&strs(&with(&stl, "peano:order=3")), None, &["peano", "hilbert"]);
-    refused(&strs(&with(&stl, "hilbert:ordr=3")), None, &["ordr", "order, size, center, rotate"]);
+    refused(&strs(&with(&stl, "hilbert:ordr=3")), None, &["ordr", "order, center, rotate, size, fit, margin"]);
     refused(&strs(&with(&stl, "hilbert:order=13")), None, &["order=13", "1 to 12"]);
-    refused(&strs(&with(&stl, "hilbert:size=-5")), None, &["size=-5", "positive"]);
+    refused(&strs(&with(&stl, "hilbert:size=-5")), None, &["size=-5", "above 0"]);
 }
 
 #[test]

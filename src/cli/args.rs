@@ -1,4 +1,5 @@
 use clap::{Args, Parser};
+use conformal::projection::{LayerStrategy, PathOrder};
 use glam::DVec3;
 use std::path::PathBuf;
 
@@ -9,15 +10,22 @@ use std::path::PathBuf;
 pub enum Invocation {
     Filter(FilterArgs),
     Project(ProjectArgs),
+    Patterns,
 }
 
 pub fn parse() -> Invocation {
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    if args.get(1).is_some_and(|a| a == "project") {
-        args.remove(1);
-        Invocation::Project(ProjectArgs::parse_from(args))
-    } else {
-        Invocation::Filter(FilterArgs::parse_from(args))
+    match args.get(1).and_then(|a| a.to_str()) {
+        Some("project") => {
+            args.remove(1);
+            Invocation::Project(ProjectArgs::parse_from(args))
+        }
+        Some("patterns") => {
+            args.remove(1);
+            PatternsArgs::parse_from(args);
+            Invocation::Patterns
+        }
+        _ => Invocation::Filter(FilterArgs::parse_from(args)),
     }
 }
 
@@ -27,8 +35,8 @@ pub struct Projection {
     /// The mandrel's STL (binary or ASCII).
     #[arg(long, value_name = "STL")]
     pub mesh: PathBuf,
-    /// A pattern, NAME:key=value,... (e.g. hilbert:order=4,size=60). Repeat to print several, in
-    /// order, in the same layers.
+    /// A pattern, NAME:key=value,... (e.g. hilbert:order=4,size=60; `conformal patterns` lists
+    /// them). Repeat to print several in the same layers.
     #[arg(long, value_name = "SPEC", required = true)]
     pub pattern: Vec<String>,
     /// The projection direction: each point lands on the first surface a ray along it meets.
@@ -54,7 +62,7 @@ pub struct Projection {
 #[command(
     name = "conformal",
     version,
-    after_help = "Commands:\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)"
+    after_help = "Commands:\n  conformal patterns                                the patterns, their parameters and defaults\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)"
 )]
 pub struct FilterArgs {
     /// The mandrel's G-code; `-` or nothing reads stdin.
@@ -81,6 +89,15 @@ pub struct FilterArgs {
     /// Printing speed of the pattern, in mm/s (the paper's F1500).
     #[arg(long, value_name = "MM/S", default_value_t = 25.0)]
     pub speed: f64,
+    /// What each layer prints: reverse (the paper: the same paths backwards every other layer),
+    /// same, rotate=DEG (layer k turned k × DEG about each pattern's centre), or alternate (the
+    /// patterns take turns, one per layer).
+    #[arg(long, value_name = "STRATEGY", default_value = "reverse", value_parser = str::parse::<LayerStrategy>)]
+    pub layer_strategy: LayerStrategy,
+    /// The order of a layer's paths: nearest (next the nearest path, from its nearer end) or
+    /// given (as the patterns list them).
+    #[arg(long, value_name = "ORDER", default_value = "nearest", value_parser = str::parse::<PathOrder>)]
+    pub order: PathOrder,
     /// Height of the first model layer, for placing a mesh printed on a raft [default: the
     /// G-code's layer_height_0 setting, else the layer height].
     #[arg(long, value_name = "MM")]
@@ -96,6 +113,11 @@ pub struct ProjectArgs {
     #[command(flatten)]
     pub projection: Projection,
 }
+
+/// List the patterns, with their parameters, units and defaults.
+#[derive(Debug, Parser)]
+#[command(name = "conformal patterns", version)]
+pub struct PatternsArgs {}
 
 /// Three comma-separated finite numbers.
 fn vec3(text: &str) -> Result<DVec3, String> {

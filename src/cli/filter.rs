@@ -1,6 +1,7 @@
 //! The filter: mandrel G-code in, mandrel plus conformal layers out.
 
 use super::args::FilterArgs;
+use super::cast::Caster;
 use super::inputs::{display, parse_patterns, read_bytes, read_mesh};
 use super::output::write_output;
 use super::report::Report;
@@ -9,8 +10,8 @@ use conformal::gcode::Mandrel;
 use conformal::gcode::assemble::{PrintSettings, combine};
 use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
 use conformal::mesh::{Frame, PlanarIndex};
-use conformal::pattern::Footprint;
-use conformal::projection::{MAX_POINTS, project, stack_layers};
+use conformal::pattern::{Footprint, Pattern};
+use conformal::projection::{Course, MAX_POINTS, stack_layers};
 use glam::DVec2;
 use std::time::Instant;
 
@@ -91,31 +92,42 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     // Patterns are drawn in bed coordinates; the index works in the mesh's.
     let shift: DVec2 = frame.to_plane(offset);
     let (min, max) = index.footprint();
-    let footprint = Footprint { min: min + shift, max: max + shift };
+    let caster = Caster {
+        index: &index,
+        frame: &frame,
+        footprint: Footprint { min: min + shift, max: max + shift },
+        shift,
+        max_segment: p.max_segment,
+    };
     let clock = Instant::now();
-    let mut runs = Vec::new();
-    for pattern in &patterns {
-        let mut paths = pattern.paths(&footprint);
-        paths.iter_mut().flatten().for_each(|q| *q -= shift);
-        let projection = project(&paths, &index, p.max_segment)
-            .map_err(|source| Error::Projection { spec: pattern.spec().to_string(), source: Box::new(source) })?;
-        report.points += projection.points;
-        report.missed += projection.missed;
-        report.patterns.push(pattern.spec().to_string());
-        runs.extend(projection.runs);
+    let plan = args.layer_strategy.plan(args.layers as usize, patterns.len());
+    let mut sources = Vec::with_capacity(plan.sources.len());
+    for source in &plan.sources {
+        let chosen: Vec<&Pattern> = source.patterns.iter().map(|&i| &patterns[i]).collect();
+        sources.push(caster.cast(&chosen, source.turn_deg, &mut report)?);
     }
-    report.paths = runs.len();
+    report.patterns = patterns.iter().map(|p| p.spec().to_string()).collect();
     report.project_s = clock.elapsed().as_secs_f64();
-    let positions = runs.iter().map(Vec::len).sum::<usize>() as f64 * args.layers as f64;
+    let positions: f64 = plan
+        .courses
+        .iter()
+        .map(|c| match c {
+            Course::Fresh(s) => sources[*s].iter().map(Vec::len).sum::<usize>() as f64,
+            _ => sources.iter().map(|s| s.iter().map(Vec::len).sum::<usize>()).max().unwrap_or(0) as f64,
+        })
+        .sum();
     if positions > MAX_POINTS as f64 {
         return Err(Error::Usage(format!(
-            "{} layers of {} projected points make {positions} moves, more than the {MAX_POINTS} this tool writes",
-            args.layers,
-            report.points - report.missed
+            "{} layers make {positions} moves, more than the {MAX_POINTS} this tool writes",
+            args.layers
         )));
     }
 
-    let layers = stack_layers(&runs, &frame, offset, layer_height, args.layers as usize);
+    let stack = stack_layers(&sources, &plan.courses, &frame, offset, layer_height, mandrel.state.position, args.order);
+    report.paths = stack.layers.iter().map(|l| l.paths.len()).sum();
+    report.travel = Some(stack.travel);
+    report.naive_travel = Some(stack.naive_travel);
+    let layers = stack.layers;
     let highest =
         layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
     let settings = PrintSettings {
@@ -125,8 +137,12 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         speed_mm_s: speed,
         travel_z: highest + TRAVEL_CLEARANCE_MM,
     };
-    let note =
-        format!("{} layer(s) of {}", layers.len(), patterns.iter().map(|p| p.spec()).collect::<Vec<_>>().join(" + "));
+    let note = format!(
+        "{} layer(s) of {}, layer strategy {:?}",
+        layers.len(),
+        patterns.iter().map(|p| p.spec()).collect::<Vec<_>>().join(" + "),
+        args.layer_strategy
+    );
     let combined = combine(&mandrel, &layers, &settings, &note);
     report.layers = Some(combined.layers);
     report.extrusions = Some(combined.extrusions);

@@ -1,6 +1,7 @@
 //! The command line: argument parsing and the wiring of the library's stages into jobs.
 
 mod args;
+mod cast;
 mod filter;
 mod inputs;
 mod output;
@@ -13,5 +14,9 @@ pub fn run() -> Result<(), Error> {
     match args::parse() {
         args::Invocation::Project(args) => project::run(&args),
         args::Invocation::Filter(args) => filter::run(&args),
+        args::Invocation::Patterns => {
+            print!("{}", conformal::pattern::catalog::listing());
+            Ok(())
+        }
     }
 }

@@ -1,13 +1,14 @@
 //! `conformal project`: the projected points as CSV, in the mesh's own coordinates.
 
 use super::args::ProjectArgs;
+use super::cast::Caster;
 use super::inputs::{parse_patterns, read_mesh};
 use super::output::write_output;
 use super::report::Report;
 use conformal::Error;
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::Footprint;
-use conformal::projection::project;
+use glam::DVec2;
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -27,10 +28,9 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
     let mut report =
         Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
     let mut csv = String::from("path,x,y,z,nx,ny,nz\n");
+    let caster = Caster { index: &index, frame: &frame, footprint, shift: DVec2::ZERO, max_segment: p.max_segment };
     for pattern in &patterns {
-        let projection = project(&pattern.paths(&footprint), &index, p.max_segment)
-            .map_err(|source| Error::Projection { spec: pattern.spec().to_string(), source: Box::new(source) })?;
-        for run in &projection.runs {
+        for run in &caster.cast(&[pattern], 0.0, &mut report)? {
             for hit in run {
                 let (q, n) = (hit.point, hit.normal);
                 let _ =
@@ -38,8 +38,6 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
             }
             report.paths += 1;
         }
-        report.points += projection.points;
-        report.missed += projection.missed;
         report.patterns.push(pattern.spec().to_string());
     }
     report.project_s = clock.elapsed().as_secs_f64();

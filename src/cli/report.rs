@@ -1,5 +1,6 @@
 //! The `--report` JSON: what the run found and did, for people and for other tools.
 
+use conformal::projection::Travel;
 use serde::Serialize;
 
 #[derive(Debug, Default, Serialize)]
@@ -18,6 +19,12 @@ pub struct Report {
     pub filament_mm: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub print_time_s: Option<f64>,
+    /// Between the paths, in the order printed (see `--order`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub travel: Option<Travel>,
+    /// Between the paths in the order the patterns give them, for comparison.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub naive_travel: Option<Travel>,
     pub offset: [f64; 3],
     /// "detected", "given", or "none" for `project`, which works in the mesh's coordinates.
     pub offset_source: &'static str,

@@ -3,7 +3,7 @@
 
 use super::emit::{ExtruderSetup, GcodeWriter};
 use super::mandrel::{HeaderField, Mandrel, Retraction};
-use crate::projection::Layer;
+use crate::projection::{Layer, joins};
 use glam::DVec3;
 use std::io::{self, Write};
 use std::ops::Range;
@@ -71,14 +71,15 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
     if state.relative_xyz {
         w.line("G90");
     }
+    // Where the last path ended, exactly: the writer's own position is rounded to the file's decimals.
+    let mut last_end = state.position;
     for (k, layer) in layers.iter().enumerate() {
         w.line(&format!(";LAYER:{}", mandrel.last_layer + 1 + k as i64));
         w.line(";TYPE:SKIN");
         for path in &layer.paths {
             let start = path[0];
             let here = w.position();
-            let straight_up = here.truncate().distance(start.truncate()) < 1e-6 && start.z >= here.z;
-            if straight_up {
+            if joins(last_end, start) {
                 // The next layer starts right above where the last one ended.
                 w.travel(start, travel_feed);
             } else {
@@ -89,6 +90,7 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
                 w.travel(start, travel_feed);
             }
             w.unretract();
+            last_end = path[path.len() - 1];
             for point in &path[1..] {
                 let length = w.extrude(*point, print_feed, bead_area * e_per_mm3);
                 filament_mm += length * bead_area / filament_area;

@@ -1,7 +1,7 @@
-//! Where a pattern goes: scaled to `size`, turned by `rotate`, centred on `center` (by default the
-//! centre of the mandrel's footprint).
+//! Where a pattern goes: its size (kept, given, or fitted to the footprint), its turn, and its
+//! centre (by default the footprint's), or the file's own coordinates with `keep=true`.
 
-use super::{Path2, Spec, SpecError};
+use super::{Path2, PatternError, Spec};
 use glam::DVec2;
 
 /// The mandrel's outline as seen along the projection direction: its box in plane coordinates.
@@ -15,66 +15,140 @@ impl Footprint {
     pub fn center(&self) -> DVec2 {
         (self.min + self.max) * 0.5
     }
+
+    pub fn size(&self) -> DVec2 {
+        self.max - self.min
+    }
+}
+
+/// Whether a shape's raw coordinates are millimetres or steps of no set length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Scale {
+    Millimetres,
+    /// Fitted to the footprint unless `size` is given (Hilbert's curve, an L-system without `step`).
+    Unitless,
 }
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Placement {
-    /// The side of the square the pattern spans, in mm; by default 80% of the footprint's
-    /// shorter side, so that an unsized pattern lands on the part rather than around it.
     size: Option<f64>,
+    fit: bool,
+    margin: Option<f64>,
     center: Option<DVec2>,
     rotate_deg: f64,
+    keep: bool,
 }
 
-const DEFAULT_FILL: f64 = 0.8;
+/// The default margin, as a share of the footprint's shorter side: an unsized pattern lands on the
+/// part rather than on its rim, where rays graze the surface.
+const DEFAULT_MARGIN: f64 = 0.1;
 
 impl Placement {
-    /// Reads the placement keys among `keys` from the spec.
-    pub(super) fn from_params(spec: &Spec, keys: &[&str]) -> Result<Self, SpecError> {
-        let mut placement = Placement { size: None, center: None, rotate_deg: 0.0 };
-        if keys.contains(&"size") {
-            let size = spec.number("size", "a positive length in mm")?;
-            if size.is_some_and(|s| s <= 0.0) {
-                return Err(spec.bad_value("size", "a positive length in mm"));
+    pub(super) fn from_spec(spec: &Spec) -> Result<Self, PatternError> {
+        let fit = match spec.get("fit") {
+            None => false,
+            Some("footprint") => true,
+            Some(_) => return Err(spec.bad_value("fit", "`footprint`, the only thing to fit to")),
+        };
+        let margin = spec.number("margin", "a length in mm, 0 or more")?;
+        if margin.is_some_and(|m| m < 0.0) {
+            return Err(spec.bad_value("margin", "a length in mm, 0 or more"));
+        }
+        let placement = Placement {
+            size: spec.positive("size", "mm")?,
+            fit,
+            margin,
+            center: spec.numbers("center", 2, "two numbers X,Y in mm")?.map(|c| DVec2::new(c[0], c[1])),
+            rotate_deg: spec.number("rotate", "an angle in degrees")?.unwrap_or(0.0),
+            keep: spec.flag("keep")?.unwrap_or(false),
+        };
+        if placement.size.is_some() && placement.fit {
+            return Err(spec.invalid("give size or fit=footprint, not both"));
+        }
+        if placement.keep {
+            let moved = ["size", "fit", "center", "rotate", "margin"]
+                .into_iter()
+                .find(|k| spec.get(k).is_some() && !spec.is_default(k));
+            if let Some(key) = moved {
+                return Err(spec.invalid(format!("keep=true keeps the file's coordinates, so it cannot take `{key}`")));
             }
-            placement.size = size;
-        }
-        if keys.contains(&"center") {
-            placement.center = spec.numbers("center", 2, "two numbers X,Y in mm")?.map(|c| DVec2::new(c[0], c[1]));
-        }
-        if keys.contains(&"rotate") {
-            placement.rotate_deg = spec.number("rotate", "an angle in degrees")?.unwrap_or(0.0);
         }
         Ok(placement)
     }
 
-    /// Scales the raw paths so their box's longer side is `size`, turns them about their centre
-    /// and moves that centre to `center`.
-    pub fn apply(&self, mut paths: Vec<Path2>, footprint: &Footprint) -> Vec<Path2> {
+    pub fn keeps_coordinates(&self) -> bool {
+        self.keep
+    }
+
+    /// The room patterns fill and fit into: the footprint less the margin on every side.
+    pub fn area(&self, footprint: &Footprint) -> Result<DVec2, PatternError> {
+        let size = footprint.size();
+        let margin = self.margin.unwrap_or(DEFAULT_MARGIN * size.min_element());
+        let area = size - DVec2::splat(2.0 * margin);
+        if area.min_element() <= 0.0 {
+            return Err(PatternError::Invalid {
+                pattern: "placement".into(),
+                problem: format!(
+                    "a margin of {margin} mm leaves no room in the mandrel's footprint of {:.3} × {:.3} mm",
+                    size.x, size.y
+                ),
+            });
+        }
+        Ok(area)
+    }
+
+    /// Scales, turns (by `rotate` plus `turn_deg`, a layer's own turn) and centres the raw paths.
+    pub fn apply(
+        &self,
+        mut paths: Vec<Path2>,
+        scale: Scale,
+        footprint: &Footprint,
+        turn_deg: f64,
+    ) -> Result<Vec<Path2>, PatternError> {
         let points = || paths.iter().flatten();
         let lo = points().fold(DVec2::splat(f64::INFINITY), |m, p| m.min(*p));
         let hi = points().fold(DVec2::splat(f64::NEG_INFINITY), |m, p| m.max(*p));
-        let raw_side = (hi - lo).max_element();
-        let side = self.size.unwrap_or(DEFAULT_FILL * (footprint.max - footprint.min).min_element());
-        let scale = if raw_side > 0.0 { side / raw_side } else { 1.0 };
+        let extent = hi - lo;
         let mid = (lo + hi) * 0.5;
-        let center = self.center.unwrap_or(footprint.center());
-        let turn = DVec2::from_angle(self.rotate_deg.to_radians());
+        let factor = if self.keep {
+            1.0
+        } else if let Some(size) = self.size {
+            if extent.max_element() > 0.0 { size / extent.max_element() } else { 1.0 }
+        } else if self.fit || scale == Scale::Unitless {
+            let area = self.area(footprint)?;
+            let fits = |room: f64, span: f64| if span > 0.0 { room / span } else { f64::INFINITY };
+            let f = fits(area.x, extent.x).min(fits(area.y, extent.y));
+            if f.is_finite() { f } else { 1.0 }
+        } else {
+            1.0
+        };
+        let center = if self.keep { mid } else { self.center.unwrap_or(footprint.center()) };
+        let degrees = if self.keep { turn_deg } else { self.rotate_deg + turn_deg };
+        let turn = DVec2::from_angle(degrees.to_radians());
         for p in paths.iter_mut().flatten() {
-            let local = (*p - mid) * scale;
-            *p = center + if self.rotate_deg == 0.0 { local } else { turn.rotate(local) };
+            let local = (*p - mid) * factor;
+            *p = center + if degrees == 0.0 { local } else { turn.rotate(local) };
         }
-        paths
+        Ok(paths)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mesh::Frame;
 
     fn placed(spec: &str, footprint: Footprint) -> Vec<Path2> {
         let pattern = crate::pattern::Pattern::parse(spec).unwrap();
-        pattern.paths(&footprint)
+        pattern.paths(&footprint, &Frame::new(glam::DVec3::NEG_Z).unwrap(), 0.0).unwrap()
+    }
+
+    fn bounds(paths: &[Path2]) -> (DVec2, DVec2) {
+        let pts = || paths.iter().flatten();
+        (
+            pts().fold(DVec2::splat(f64::INFINITY), |m, p| m.min(*p)),
+            pts().fold(DVec2::splat(f64::NEG_INFINITY), |m, p| m.max(*p)),
+        )
     }
 
     const FOOT: Footprint = Footprint { min: DVec2::new(100.0, 100.0), max: DVec2::new(140.0, 120.0) };
@@ -82,18 +156,25 @@ mod tests {
     #[test]
     fn size_is_the_side_spanned_by_the_vertices() {
         let paths = placed("hilbert:order=3,size=70,center=10,20", FOOT);
-        let pts = &paths[0];
-        let lo = pts.iter().fold(DVec2::splat(f64::INFINITY), |m, p| m.min(*p));
-        let hi = pts.iter().fold(DVec2::splat(f64::NEG_INFINITY), |m, p| m.max(*p));
-        assert_eq!((lo, hi), (DVec2::new(-25.0, -15.0), DVec2::new(45.0, 55.0)));
-        assert_eq!(pts[0].distance(pts[1]), 10.0, "step = size / (2^order - 1)");
+        assert_eq!(bounds(&paths), (DVec2::new(-25.0, -15.0), DVec2::new(45.0, 55.0)));
+        assert_eq!(paths[0][0].distance(paths[0][1]), 10.0, "step = size / (2^order - 1)");
     }
 
     #[test]
-    fn defaults_centre_on_the_footprint_at_four_fifths_of_its_short_side() {
-        let pts = &placed("hilbert:order=2", FOOT)[0];
-        let lo = pts.iter().fold(DVec2::splat(f64::INFINITY), |m, p| m.min(*p));
-        assert_eq!(lo, DVec2::new(112.0, 102.0));
+    fn unitless_patterns_fit_the_footprint_less_a_tenth_of_its_short_side() {
+        let (lo, hi) = bounds(&placed("hilbert:order=2", FOOT));
+        assert_eq!((lo, hi), (DVec2::new(112.0, 102.0), DVec2::new(128.0, 118.0)));
+        let (lo, hi) = bounds(&placed("hilbert:order=2,margin=0", FOOT));
+        assert_eq!((lo, hi), (DVec2::new(110.0, 100.0), DVec2::new(130.0, 120.0)));
+    }
+
+    #[test]
+    fn millimetre_patterns_keep_their_size_unless_fitted() {
+        let (lo, hi) = bounds(&placed("zigzag:spacing=1,width=6,height=4", FOOT));
+        assert_eq!(hi - lo, DVec2::new(6.0, 4.0));
+        assert_eq!((lo + hi) * 0.5, FOOT.center());
+        let (lo, hi) = bounds(&placed("zigzag:spacing=1,width=6,height=4,fit=footprint,margin=2", FOOT));
+        assert!((hi - lo - DVec2::new(24.0, 16.0)).length() < 1e-9, "{:?}", hi - lo);
     }
 
     #[test]
@@ -107,9 +188,15 @@ mod tests {
 
     #[test]
     fn bad_placement_values_are_refused() {
-        for bad in ["size=-1", "size=abc", "center=1", "center=1,2,3", "rotate=inf"] {
+        for bad in ["size=-1", "size=abc", "center=1", "center=1,2,3", "rotate=inf", "fit=mesh", "margin=-1"] {
             let err = crate::pattern::Pattern::parse(&format!("hilbert:{bad}")).unwrap_err();
-            assert!(matches!(err, SpecError::BadValue { .. }), "{bad}: {err}");
+            assert!(matches!(err, PatternError::BadValue { .. }), "{bad}: {err}");
         }
+        let err = crate::pattern::Pattern::parse("hilbert:size=3,fit=footprint").unwrap_err();
+        assert!(err.to_string().contains("not both"), "{err}");
+        let foot = Footprint { min: DVec2::ZERO, max: DVec2::new(10.0, 4.0) };
+        let pattern = crate::pattern::Pattern::parse("hilbert:margin=2").unwrap();
+        let err = pattern.paths(&foot, &Frame::new(glam::DVec3::NEG_Z).unwrap(), 0.0).unwrap_err();
+        assert!(err.to_string().contains("leaves no room"), "{err}");
     }
 }

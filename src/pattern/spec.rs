@@ -10,7 +10,7 @@ use nom::sequence::{preceded, separated_pair};
 use nom::{IResult, Parser};
 
 #[derive(Debug, thiserror::Error, PartialEq)]
-pub enum SpecError {
+pub enum PatternError {
     #[error("pattern spec `{0}` is malformed: expected NAME or NAME:key=value,key=value")]
     Malformed(String),
     #[error("unknown pattern `{name}`; the patterns are: {accepted}")]
@@ -21,12 +21,19 @@ pub enum SpecError {
     Repeated { pattern: String, key: String },
     #[error("{pattern}: `{key}={value}` is not valid: {expected}")]
     BadValue { pattern: String, key: String, value: String, expected: String },
+    #[error("{pattern}: {problem}")]
+    Invalid { pattern: String, problem: String },
+    /// A problem inside a pattern's file, at a line when it has one.
+    #[error("{path}{}: {problem}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+    File { path: String, line: Option<usize>, problem: String },
 }
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spec {
     pub name: String,
     pub params: Vec<(String, String)>,
+    /// Keys whose values are the catalog's defaults rather than the user's.
+    pub defaulted: Vec<String>,
 }
 
 fn word(i: &str) -> IResult<&str, &str> {
@@ -44,8 +51,8 @@ fn entry(i: &str) -> IResult<&str, (Option<&str>, &str)> {
 }
 
 impl Spec {
-    pub fn parse(text: &str) -> Result<Self, SpecError> {
-        let malformed = || SpecError::Malformed(text.to_string());
+    pub fn parse(text: &str) -> Result<Self, PatternError> {
+        let malformed = || PatternError::Malformed(text.to_string());
         let grammar = (word, opt(preceded(char(':'), separated_list1(char(','), entry))));
         let (_, (name, entries)) = all_consuming(grammar).parse(text.trim()).map_err(|_| malformed())?;
         let mut params: Vec<(String, String)> = Vec::new();
@@ -53,7 +60,7 @@ impl Spec {
             match (key, params.last_mut()) {
                 (Some(key), _) => {
                     if params.iter().any(|(k, _)| k == key) {
-                        return Err(SpecError::Repeated { pattern: name.to_string(), key: key.to_string() });
+                        return Err(PatternError::Repeated { pattern: name.to_string(), key: key.to_string() });
                     }
                     params.push((key.to_string(), value.trim().to_string()));
                 }
@@ -64,7 +71,11 @@ impl Spec {
                 (None, None) => return Err(malformed()),
             }
         }
-        Ok(Self { name: name.to_string(), params })
+        Ok(Self { name: name.to_string(), params, defaulted: Vec::new() })
+    }
+
+    pub fn is_default(&self, key: &str) -> bool {
+        self.defaulted.iter().any(|k| k == key)
     }
 
     pub fn get(&self, key: &str) -> Option<&str> {
@@ -72,10 +83,10 @@ impl Spec {
     }
 
     /// Refuses any key outside `accepted`.
-    pub fn check_keys(&self, accepted: &[&str]) -> Result<(), SpecError> {
+    pub fn check_keys(&self, accepted: &[&str]) -> Result<(), PatternError> {
         match self.params.iter().find(|(k, _)| !accepted.contains(&k.as_str())) {
             None => Ok(()),
-            Some((key, _)) => Err(SpecError::UnknownKey {
+            Some((key, _)) => Err(PatternError::UnknownKey {
                 pattern: self.name.clone(),
                 key: key.clone(),
                 accepted: accepted.join(", "),
@@ -83,8 +94,8 @@ impl Spec {
         }
     }
 
-    pub fn bad_value(&self, key: &str, expected: &str) -> SpecError {
-        SpecError::BadValue {
+    pub fn bad_value(&self, key: &str, expected: &str) -> PatternError {
+        PatternError::BadValue {
             pattern: self.name.clone(),
             key: key.to_string(),
             value: self.get(key).unwrap_or_default().to_string(),
@@ -93,7 +104,7 @@ impl Spec {
     }
 
     /// A finite number, or `None` when the key is absent.
-    pub fn number(&self, key: &str, expected: &str) -> Result<Option<f64>, SpecError> {
+    pub fn number(&self, key: &str, expected: &str) -> Result<Option<f64>, PatternError> {
         let Some(text) = self.get(key) else { return Ok(None) };
         match text.parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(Some(v)),
@@ -101,8 +112,38 @@ impl Spec {
         }
     }
 
+    /// A number above zero, or `None` when the key is absent.
+    pub fn positive(&self, key: &str, unit: &str) -> Result<Option<f64>, PatternError> {
+        let expected = format!("a number above 0 ({unit})");
+        match self.number(key, &expected)? {
+            Some(v) if v <= 0.0 => Err(self.bad_value(key, &expected)),
+            v => Ok(v),
+        }
+    }
+
+    /// A whole number in `range`, or `None` when the key is absent.
+    pub fn whole(&self, key: &str, range: std::ops::RangeInclusive<u32>) -> Result<Option<u32>, PatternError> {
+        let Some(text) = self.get(key) else { return Ok(None) };
+        let expected = format!("a whole number from {} to {}", range.start(), range.end());
+        text.parse::<u32>().ok().filter(|v| range.contains(v)).map(Some).ok_or_else(|| self.bad_value(key, &expected))
+    }
+
+    /// `true` or `false`, or `None` when the key is absent.
+    pub fn flag(&self, key: &str) -> Result<Option<bool>, PatternError> {
+        match self.get(key) {
+            None => Ok(None),
+            Some("true") => Ok(Some(true)),
+            Some("false") => Ok(Some(false)),
+            Some(_) => Err(self.bad_value(key, "true or false")),
+        }
+    }
+
+    pub fn invalid(&self, problem: impl Into<String>) -> PatternError {
+        PatternError::Invalid { pattern: self.name.clone(), problem: problem.into() }
+    }
+
     /// A list of exactly `n` finite numbers, or `None` when the key is absent.
-    pub fn numbers(&self, key: &str, n: usize, expected: &str) -> Result<Option<Vec<f64>>, SpecError> {
+    pub fn numbers(&self, key: &str, n: usize, expected: &str) -> Result<Option<Vec<f64>>, PatternError> {
         let Some(text) = self.get(key) else { return Ok(None) };
         let values: Option<Vec<f64>> =
             text.split(',').map(|t| t.trim().parse::<f64>().ok().filter(|v| v.is_finite())).collect();
@@ -129,8 +170,8 @@ mod tests {
     #[test]
     fn malformed_specs_are_refused() {
         for bad in ["", ":order=3", "hilbert:", "hilbert:=3", "hilbert:3", "hilbert:order=3,,size=2"] {
-            assert!(matches!(Spec::parse(bad), Err(SpecError::Malformed(_))), "{bad}");
+            assert!(matches!(Spec::parse(bad), Err(PatternError::Malformed(_))), "{bad}");
         }
-        assert!(matches!(Spec::parse("hilbert:order=3,order=4"), Err(SpecError::Repeated { .. })));
+        assert!(matches!(Spec::parse("hilbert:order=3,order=4"), Err(PatternError::Repeated { .. })));
     }
 }

@@ -1,3 +1,7 @@
+//! Stacking the projected runs into layers, in the order the nozzle takes them.
+
+use super::order::{PathOrder, Step, tour};
+use super::strategy::Course;
 use crate::mesh::{Frame, Hit};
 use glam::DVec3;
 
@@ -7,20 +11,87 @@ pub struct Layer {
     pub paths: Vec<Vec<DVec3>>,
 }
 
-/// Layer k (from 1) puts the nozzle k layer heights above the surface, measured against the
-/// projection direction. Even layers run the paths backwards, as the paper does, so each layer
-/// starts where the last one ended.
-pub fn stack_layers(runs: &[Vec<Hit>], frame: &Frame, offset: DVec3, layer_height: f64, layers: usize) -> Vec<Layer> {
-    (1..=layers)
-        .map(|k| {
-            let lift = offset - frame.dir * (k as f64 * layer_height);
-            let place = |run: &Vec<Hit>| -> Vec<DVec3> { run.iter().map(|h| h.point + lift).collect() };
-            let paths = if k % 2 == 1 {
-                runs.iter().map(place).collect()
-            } else {
-                runs.iter().rev().map(|r| place(r).into_iter().rev().collect()).collect()
-            };
-            Layer { paths }
-        })
-        .collect()
+/// The moves between paths: how far they go, end to start in a straight line, and how many need
+/// a retraction (all but those that go straight up, where one layer ends under the next's start).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Travel {
+    pub length_mm: f64,
+    pub retractions: usize,
+}
+
+/// Below the G-code's 3-decimal resolution: positions this close are one position on the printer.
+const SAME_POSITION_MM: f64 = 1e-3;
+
+/// Whether the nozzle can go from `from` to `to` without a travel: the same point, or straight up.
+pub fn joins(from: DVec3, to: DVec3) -> bool {
+    from.truncate().distance(to.truncate()) < SAME_POSITION_MM && to.z > from.z - SAME_POSITION_MM
+}
+
+impl Travel {
+    fn add(&mut self, from: DVec3, to: DVec3) {
+        self.length_mm += from.distance(to);
+        self.retractions += usize::from(!joins(from, to));
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stack {
+    pub layers: Vec<Layer>,
+    /// Of the layers as ordered, from the nozzle's position before the first.
+    pub travel: Travel,
+    /// Of the patterns' own order, for comparison.
+    pub naive_travel: Travel,
+}
+
+/// Layer k (from 1) puts the nozzle k layer heights above the surface, against the projection
+/// direction. `sources[i]` holds the runs that `Course::Fresh(i)` lays down; each fresh layer is
+/// ordered from where the nozzle stands.
+pub fn stack_layers(
+    sources: &[Vec<Vec<Hit>>],
+    courses: &[Course],
+    frame: &Frame,
+    offset: DVec3,
+    layer_height: f64,
+    start: DVec3,
+    order: PathOrder,
+) -> Stack {
+    let mut stack = Stack { layers: Vec::new(), travel: Travel::default(), naive_travel: Travel::default() };
+    let lift = |k: usize| offset - frame.dir * ((k + 1) as f64 * layer_height);
+    // (source, steps) of the previous layer, as ordered and as given.
+    let mut previous: Option<(usize, Vec<Step>, Vec<Step>)> = None;
+    let (mut here, mut naive_here) = (start, start);
+    for (k, course) in courses.iter().enumerate() {
+        let fresh = |s: usize| (s, tour(&sources[s], here - lift(k), order), tour(&sources[s], here, PathOrder::Given));
+        // A plan starts with a fresh layer; one that does not starts with the first source.
+        let (source, steps, naive) = match (*course, previous.take()) {
+            (Course::Repeat, Some(last)) => last,
+            (Course::Retrace, Some((s, steps, naive))) => (s, retrace(&steps), retrace(&naive)),
+            (Course::Fresh(s), _) => fresh(s),
+            (_, None) => fresh(0),
+        };
+        let runs = &sources[source];
+        let place = |step: &Step| -> Vec<DVec3> {
+            let run = runs[step.run].iter().map(|h| h.point + lift(k));
+            if step.reversed { run.rev().collect() } else { run.collect() }
+        };
+        let paths: Vec<Vec<DVec3>> = steps.iter().map(place).collect();
+        for path in &paths {
+            stack.travel.add(here, path[0]);
+            here = path[path.len() - 1];
+        }
+        for step in &naive {
+            let run = &runs[step.run];
+            let (first, last) = (run[0].point + lift(k), run[run.len() - 1].point + lift(k));
+            let (first, last) = if step.reversed { (last, first) } else { (first, last) };
+            stack.naive_travel.add(naive_here, first);
+            naive_here = last;
+        }
+        stack.layers.push(Layer { paths });
+        previous = Some((source, steps, naive));
+    }
+    stack
+}
+
+fn retrace(steps: &[Step]) -> Vec<Step> {
+    steps.iter().rev().map(|s| Step { run: s.run, reversed: !s.reversed }).collect()
 }

@@ -1,9 +1,14 @@
-//! From 2-D paths to nozzle positions: subdivide, cast onto the mesh, split at misses, stack layers.
+//! From 2-D paths to nozzle positions: subdivide, cast onto the mesh, split at misses, choose
+//! what each layer prints, order the paths, stack the layers.
 
 mod layers;
+mod order;
 mod project;
+mod strategy;
 mod subdivide;
 
-pub use layers::{Layer, stack_layers};
+pub use layers::{Layer, Stack, Travel, joins, stack_layers};
+pub use order::{PathOrder, Step};
 pub use project::{MAX_POINTS, Projection, ProjectionError, project};
+pub use strategy::{Course, LayerPlan, LayerStrategy, Source};
 pub use subdivide::subdivide;

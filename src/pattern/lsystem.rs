@@ -1,0 +1,272 @@
+//! L-systems, walked by a turtle without building the expanded string (order 12 of Hilbert's
+//! curve is 4^12 moves).
+
+use super::{Path2, PatternError, Spec};
+use glam::DVec2;
+use std::collections::HashMap;
+
+/// Beyond any print, and within memory: the turtle's moves are counted before it walks.
+pub const MAX_MOVES: f64 = 20_000_000.0;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct LSystem {
+    pub axiom: String,
+    pub rules: HashMap<char, String>,
+    pub angle_deg: f64,
+    pub iterations: u32,
+    pub draw: String,
+    pub skip: String,
+}
+
+impl LSystem {
+    /// The paper's Hilbert curve: X → −YF+XFX+FY−, Y → +XF−YFY−FX+, turning 90°.
+    pub fn hilbert(order: u32) -> Self {
+        LSystem {
+            axiom: "X".into(),
+            rules: [('X', "-YF+XFX+FY-".into()), ('Y', "+XF-YFY-FX+".into())].into_iter().collect(),
+            angle_deg: 90.0,
+            iterations: order,
+            draw: "F".into(),
+            skip: "f".into(),
+        }
+    }
+
+    /// Reads an L-system from the spec, over the file's lines when `file=` names one.
+    pub fn from_spec(spec: &Spec) -> Result<Self, PatternError> {
+        let mut keyed: HashMap<String, String> = HashMap::new();
+        let mut rules = HashMap::new();
+        if let Some(path) = spec.get("file") {
+            let text = std::fs::read_to_string(path).map_err(|e| PatternError::File {
+                path: path.to_string(),
+                line: None,
+                problem: e.to_string(),
+            })?;
+            read_file(path, &text, &mut keyed, &mut rules)?;
+        }
+        let from_file = |key: &str| keyed.get(key).map(String::as_str);
+        // The spec's values win over the file's, except defaults the user did not write.
+        let value = |key: &str| {
+            if spec.is_default(key) { from_file(key).or(spec.get(key)) } else { spec.get(key).or(from_file(key)) }
+        };
+        if let Some(text) = spec.get("rules") {
+            for rule in text.split([';', ' ']).filter(|r| !r.trim().is_empty()) {
+                let (symbol, body) =
+                    parse_rule(rule).ok_or_else(|| spec.bad_value("rules", "SYMBOL->BODY;SYMBOL->BODY"))?;
+                rules.insert(symbol, body.to_string());
+            }
+        }
+        let axiom =
+            value("axiom").ok_or_else(|| spec.invalid("needs an axiom: axiom=... or a file with `axiom = ...`"))?;
+        let number = |key: &str| -> Result<f64, PatternError> {
+            let text = value(key).unwrap_or_default();
+            text.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| spec.invalid(format!("`{key} = {text}` is not a finite number")))
+        };
+        let angle_deg = number("angle")?;
+        let iterations = number("iterations")?;
+        if iterations.fract() != 0.0 || !(0.0..=30.0).contains(&iterations) {
+            return Err(spec.invalid(format!("iterations must be a whole number from 0 to 30, not {iterations}")));
+        }
+        let system = LSystem {
+            axiom: axiom.trim().to_string(),
+            rules,
+            angle_deg,
+            iterations: iterations as u32,
+            draw: value("draw").unwrap_or("F").to_string(),
+            skip: value("move").unwrap_or("f").to_string(),
+        };
+        let moves = system.moves();
+        if moves > MAX_MOVES {
+            return Err(spec.invalid(format!(
+                "{} iterations make about {moves:.3e} moves, more than the {MAX_MOVES:e} this tool walks",
+                system.iterations
+            )));
+        }
+        if moves == 0.0 {
+            return Err(spec.invalid(format!("the expansion has no step to draw (no `{}`)", system.draw)));
+        }
+        Ok(system)
+    }
+
+    /// How many steps the walk takes, counted symbol by symbol without expanding.
+    fn moves(&self) -> f64 {
+        let stepping = |c: char| self.draw.contains(c) || self.skip.contains(c);
+        let mut counts: HashMap<char, f64> = HashMap::new();
+        let symbols: Vec<char> = self.rules.keys().copied().collect();
+        // counts[c] after depth d = moves of c expanded d times.
+        let count_of = |c: char, counts: &HashMap<char, f64>| {
+            counts.get(&c).copied().unwrap_or(if stepping(c) { 1.0 } else { 0.0 })
+        };
+        for _ in 0..self.iterations {
+            let next: HashMap<char, f64> =
+                symbols.iter().map(|&s| (s, self.rules[&s].chars().map(|c| count_of(c, &counts)).sum())).collect();
+            counts = next;
+        }
+        self.axiom.chars().map(|c| count_of(c, &counts)).sum()
+    }
+
+    /// The drawn paths, in steps of length 1, starting at the origin heading +X. A move without
+    /// drawing, or a `]` that returns the turtle elsewhere, starts a new path.
+    pub fn walk(&self) -> Vec<Path2> {
+        let mut turtle = Turtle { at: DVec2::ZERO, heading: 0, saved: Vec::new(), paths: Vec::new(), path: vec![] };
+        for symbol in self.axiom.chars() {
+            self.expand(symbol, self.iterations, &mut turtle);
+        }
+        turtle.finish_path();
+        turtle.paths
+    }
+
+    fn expand(&self, symbol: char, depth: u32, turtle: &mut Turtle) {
+        match self.rules.get(&symbol) {
+            Some(body) if depth > 0 => body.chars().for_each(|s| self.expand(s, depth - 1, turtle)),
+            _ => turtle.act(symbol, self),
+        }
+    }
+}
+
+fn parse_rule(rule: &str) -> Option<(char, &str)> {
+    let (symbol, body) = rule.split_once("->")?;
+    let mut chars = symbol.trim().chars();
+    match (chars.next(), chars.next()) {
+        (Some(c), None) => Some((c, body.trim())),
+        _ => None,
+    }
+}
+
+fn read_file(
+    path: &str,
+    text: &str,
+    keyed: &mut HashMap<String, String>,
+    rules: &mut HashMap<char, String>,
+) -> Result<(), PatternError> {
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        let problem = |problem: String| PatternError::File { path: path.to_string(), line: Some(i + 1), problem };
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        if line.contains("->") {
+            let (symbol, body) =
+                parse_rule(line).ok_or_else(|| problem(format!("`{line}` is not a rule SYMBOL -> BODY")))?;
+            rules.insert(symbol, body.to_string());
+        } else if let Some((key, value)) = line.split_once('=') {
+            let key = key.trim();
+            if !["axiom", "angle", "iterations", "draw", "move"].contains(&key) {
+                return Err(problem(format!(
+                    "unknown key `{key}`; a file takes axiom, angle, iterations, draw, move and rules"
+                )));
+            }
+            keyed.insert(key.to_string(), value.trim().to_string());
+        } else {
+            return Err(problem(format!("`{line}` is neither `key = value` nor a rule `SYMBOL -> BODY`")));
+        }
+    }
+    Ok(())
+}
+
+struct Turtle {
+    at: DVec2,
+    /// In multiples of the angle, so that no rounding builds up over millions of turns.
+    heading: i64,
+    saved: Vec<(DVec2, i64)>,
+    paths: Vec<Path2>,
+    path: Path2,
+}
+
+/// The unit vector at `degrees`, exact at multiples of 90° so that grid curves land on integers.
+fn unit(degrees: f64) -> DVec2 {
+    let d = degrees.rem_euclid(360.0);
+    match d {
+        0.0 => DVec2::X,
+        90.0 => DVec2::Y,
+        180.0 => DVec2::NEG_X,
+        270.0 => DVec2::NEG_Y,
+        _ => DVec2::from_angle(d.to_radians()),
+    }
+}
+
+impl Turtle {
+    fn act(&mut self, symbol: char, system: &LSystem) {
+        match symbol {
+            '+' => self.heading += 1,
+            '-' => self.heading -= 1,
+            '|' => self.heading += (180.0 / system.angle_deg).round() as i64,
+            '[' => self.saved.push((self.at, self.heading)),
+            ']' => {
+                if let Some((at, heading)) = self.saved.pop() {
+                    if at != self.at {
+                        self.finish_path();
+                    }
+                    (self.at, self.heading) = (at, heading);
+                }
+            }
+            c if system.draw.contains(c) => {
+                if self.path.is_empty() {
+                    self.path.push(self.at);
+                }
+                self.at += unit(self.heading as f64 * system.angle_deg);
+                self.path.push(self.at);
+            }
+            c if system.skip.contains(c) => {
+                self.finish_path();
+                self.at += unit(self.heading as f64 * system.angle_deg);
+            }
+            _ => {}
+        }
+    }
+
+    fn finish_path(&mut self) {
+        let path = std::mem::take(&mut self.path);
+        if path.len() >= 2 {
+            self.paths.push(path);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hilbert_visits_every_grid_cell_once_in_unit_steps() {
+        for order in 1..=5 {
+            let paths = LSystem::hilbert(order).walk();
+            assert_eq!(paths.len(), 1);
+            let pts = &paths[0];
+            let side = 1usize << order;
+            assert_eq!(pts.len(), side * side);
+            let lo = pts.iter().fold(DVec2::splat(f64::INFINITY), |m, p| m.min(*p));
+            let mut seen = vec![false; side * side];
+            for p in pts {
+                let q = *p - lo;
+                let i = q.y as usize * side + q.x as usize;
+                assert!(!seen[i], "order {order} revisits {p}");
+                seen[i] = true;
+            }
+            assert!(pts.windows(2).all(|w| w[0].distance(w[1]) == 1.0));
+            assert_eq!(LSystem::hilbert(order).moves(), (side * side - 1) as f64);
+        }
+    }
+
+    #[test]
+    fn branches_and_moves_start_new_paths() {
+        let spec = Spec::parse("lsystem:axiom=F[+F]fF,angle=90,iterations=0").unwrap();
+        let mut spec = spec;
+        super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
+        let paths = LSystem::from_spec(&spec).unwrap().walk();
+        let expected =
+            vec![vec![DVec2::ZERO, DVec2::X, DVec2::new(1.0, 1.0)], vec![DVec2::new(2.0, 0.0), DVec2::new(3.0, 0.0)]];
+        assert_eq!(paths, expected);
+    }
+
+    #[test]
+    fn runaway_expansions_are_refused_before_walking() {
+        let mut spec = Spec::parse("lsystem:axiom=F,rules=F->FF,iterations=30").unwrap();
+        super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
+        let err = LSystem::from_spec(&spec).unwrap_err().to_string();
+        assert!(err.contains("1.074e9 moves"), "{err}");
+    }
+}
