@@ -138,7 +138,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         travel_z: highest + TRAVEL_CLEARANCE_MM,
     };
     let note = format!(
-        "{} layer(s) of {}, layer strategy {:?}",
+        "{} layer(s) of {}, layer strategy {}",
         layers.len(),
         patterns.iter().map(|p| p.spec()).collect::<Vec<_>>().join(" + "),
         args.layer_strategy

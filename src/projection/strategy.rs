@@ -30,6 +30,17 @@ impl FromStr for LayerStrategy {
     }
 }
 
+impl std::fmt::Display for LayerStrategy {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            Self::Reverse => f.write_str("reverse"),
+            Self::Same => f.write_str("same"),
+            Self::Rotate(deg) => write!(f, "rotate={deg}"),
+            Self::Alternate => f.write_str("alternate"),
+        }
+    }
+}
+
 /// What a layer's paths are made from: some patterns, turned.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Source {
@@ -113,5 +124,8 @@ mod tests {
         assert_eq!("rotate=-45".parse(), Ok(LayerStrategy::Rotate(-45.0)));
         assert!("rotate=x".parse::<LayerStrategy>().unwrap_err().contains("rotate=DEGREES"));
         assert!("spin".parse::<LayerStrategy>().is_err());
+        for text in ["reverse", "same", "alternate", "rotate=22.5"] {
+            assert_eq!(text.parse::<LayerStrategy>().unwrap().to_string(), text);
+        }
     }
 }
