@@ -47,7 +47,6 @@ pub const FILE: &[Param] = &[
     ),
 ];
 
-const FILL: &str = "[default: as many as fill the footprint]";
 
 pub const KINDS: &[Kind] = &[
     Kind {
@@ -61,8 +60,8 @@ pub const KINDS: &[Kind] = &[
         about: "A honeycomb: rows × cols hexagonal cells sharing their walls, with walls in three directions 60° apart. Drawn as the fewest continuous paths the lattice allows, no wall twice.",
         params: &[
             param("cell", "mm", Some("5"), "the length of a cell's edge"),
-            param("rows", "", None, FILL),
-            param("cols", "", None, FILL),
+            param("rows", "", None, "rows of cells [default: as many as fill the footprint]"),
+            param("cols", "", None, "cells in a row [default: as many as fill the footprint]"),
             param("retrace", "true|false", Some("false"), "one continuous path, printing the fewest walls twice"),
         ],
         from_file: false,
@@ -80,8 +79,8 @@ pub const KINDS: &[Kind] = &[
                 Some("30"),
                 "the re-entrant angle: how far the legs lean in from the horizontal, above 0 and below 90",
             ),
-            param("rows", "", None, FILL),
-            param("cols", "", None, FILL),
+            param("rows", "", None, "rows of cells [default: as many as fill the footprint]"),
+            param("cols", "", None, "cells in a row [default: as many as fill the footprint]"),
             param("retrace", "true|false", Some("false"), "one continuous path, printing the fewest walls twice"),
         ],
         from_file: false,
@@ -179,6 +178,23 @@ impl Kind {
     }
 }
 
+/// Appends `text` in lines of at most 100 columns.
+fn wrap(out: &mut String, text: &str, first: &str, rest: &str) {
+    let mut line = String::from(first);
+    for word in text.split(' ') {
+        if line.len() > rest.len() && line.chars().count() + 1 + word.chars().count() > 100 {
+            out.push_str(line.trim_end());
+            out.push('\n');
+            line = String::from(rest);
+        } else if line.len() > first.len().min(rest.len()) && !line.ends_with(' ') {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    out.push_str(line.trim_end());
+    out.push('\n');
+}
+
 /// The text of `conformal patterns`.
 pub fn listing() -> String {
     let mut out = String::from(
@@ -188,11 +204,13 @@ pub fn listing() -> String {
         for p in params {
             let unit = if p.unit.is_empty() { String::new() } else { format!(" ({})", p.unit) };
             let default = p.default.map(|d| format!(" [default: {d}]")).unwrap_or_default();
-            out.push_str(&format!("    {}{unit}: {}{default}\n", p.key, p.about));
+            wrap(out, &format!("{}{unit}: {}{default}", p.key, p.about), "    ", "        ");
         }
     };
     for kind in KINDS {
-        out.push_str(&format!("{}\n  {}\n", kind.name, kind.about));
+        out.push_str(kind.name);
+        out.push('\n');
+        wrap(&mut out, kind.about, "  ", "  ");
         describe(&mut out, kind.params);
         if kind.from_file {
             describe(&mut out, FILE);
@@ -201,8 +219,11 @@ pub fn listing() -> String {
     }
     out.push_str("Every pattern also takes the placement keys:\n");
     describe(&mut out, PLACEMENT);
-    out.push_str(
-        "Without size or fit, patterns measured in mm keep their size; hilbert and an lsystem without step fit the footprint.\n",
+    wrap(
+        &mut out,
+        "Without size or fit, patterns measured in mm keep their size; hilbert and an lsystem without step fit the footprint.",
+        "",
+        "",
     );
     out
 }
