@@ -126,3 +126,37 @@ fn gcode_cut_short_mid_layer() {
     let cut = &whole[..whole.len() / 2];
     refused(&["--mesh", &stl, "--pattern", "hilbert"], Some(cut), &["<stdin>", "TIME_ELAPSED", "cut short"]);
 }
+
+#[test]
+fn malformed_pattern_files_are_refused_with_the_file_and_line_or_element() {
+    let stl = path(&repo(SADDLE_STL)).to_string();
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    let points = write("track.txt", "# x y\n110 110\n112 110\n112 1l2\n");
+    refused(&strs(&with(&stl, &format!("points:file={points}"))), None, &[&format!("{points}:4:"), "`1l2`"]);
+    let svg = write(
+        "bad.svg",
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"50mm\" height=\"50mm\">\n<path id=\"track\" d=\"M 10 10 L 20 q\"/>\n</svg>",
+    );
+    refused(&strs(&with(&stl, &format!("svg:file={svg}"))), None, &[&format!("{svg}:2:"), "<path id=\"track\">"]);
+    let text = write("text.svg", "<svg xmlns=\"http://www.w3.org/2000/svg\">\n\n<text id=\"label\">5V</text></svg>");
+    refused(
+        &strs(&with(&stl, &format!("svg:file={text}"))),
+        None,
+        &[&format!("{text}:3:"), "<text id=\"label\">", "Object to Path"],
+    );
+    let broken =
+        write("broken.svg", "<svg xmlns=\"http://www.w3.org/2000/svg\">\n<g>\n<path d=\"M0 0 L1 1\"/>\n</svg>");
+    refused(&strs(&with(&stl, &format!("svg:file={broken}"))), None, &[&format!("{broken}:4:"), "not well-formed"]);
+    let rules = write("bad.lsys", "axiom = X\nX => F\n");
+    refused(&strs(&with(&stl, &format!("lsystem:file={rules}"))), None, &[&format!("{rules}:2:"), "X => F"]);
+    let flat = write("travel.gcode", ";LAYER:0\nG0 X1 Y1\nG0 X2 Y2\n");
+    refused(&strs(&with(&stl, &format!("gcode:file={flat}"))), None, &[&flat, "no extruding moves"]);
+    let missing = dir.path().join("nowhere.csv").display().to_string();
+    refused(&strs(&with(&stl, &format!("points:file={missing}"))), None, &[&missing, "No such file"]);
+    refused(&strs(&with(&stl, &format!("points:file={points},keep=true,rotate=5"))), None, &["keep=true", "rotate"]);
+}

@@ -47,7 +47,6 @@ pub const FILE: &[Param] = &[
     ),
 ];
 
-
 pub const KINDS: &[Kind] = &[
     Kind {
         name: "hilbert",

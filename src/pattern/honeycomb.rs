@@ -53,10 +53,10 @@ impl Honeycomb {
     fn checked(spec: &Spec, strut: f64, leg: f64, angle_deg: f64) -> Result<Self, PatternError> {
         let rows = spec.whole("rows", 1..=10_000)?;
         let cols = spec.whole("cols", 1..=10_000)?;
-        if let (Some(r), Some(c)) = (rows, cols) {
-            if r as u64 * c as u64 > MAX_CELLS {
-                return Err(spec.invalid(format!("{r} × {c} cells are more than the {MAX_CELLS} this tool draws")));
-            }
+        if let (Some(r), Some(c)) = (rows, cols)
+            && r as u64 * c as u64 > MAX_CELLS
+        {
+            return Err(spec.invalid(format!("{r} × {c} cells are more than the {MAX_CELLS} this tool draws")));
         }
         Ok(Honeycomb { strut, leg, angle_deg, rows, cols, retrace: spec.flag("retrace")?.unwrap_or(false) })
     }

@@ -156,7 +156,7 @@ fn read_file(
             let key = key.trim();
             if !["axiom", "angle", "iterations", "draw", "move"].contains(&key) {
                 return Err(problem(format!(
-                    "unknown key `{key}`; a file takes axiom, angle, iterations, draw, move and rules"
+                    "`{line}` sets an unknown key `{key}`; a file takes axiom, angle, iterations, draw and move, and rules written SYMBOL -> BODY"
                 )));
             }
             keyed.insert(key.to_string(), value.trim().to_string());

@@ -91,7 +91,9 @@ fn two_opt(runs: &[Vec<Hit>], from: DVec3, mut steps: Vec<Step>) -> Vec<Step> {
                 let old_in = before.distance(entry(runs, first));
                 let new_in = before.distance(exit(runs, last));
                 let (old_out, new_out) = match steps.get(j + 1) {
-                    Some(&next) => (exit(runs, last).distance(entry(runs, next)), entry(runs, first).distance(entry(runs, next))),
+                    Some(&next) => {
+                        (exit(runs, last).distance(entry(runs, next)), entry(runs, first).distance(entry(runs, next)))
+                    }
                     None => (0.0, 0.0),
                 };
                 if new_in + new_out < old_in + old_out - 1e-9 {

@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 use assert_cmd::Command;
+use std::f64::consts::PI;
 use std::path::PathBuf;
 
 pub fn repo(path: &str) -> PathBuf {
@@ -124,4 +125,186 @@ pub fn block_lines(input: &str, output: &str) -> std::ops::Range<usize> {
     let out_lines: Vec<&str> = output.lines().collect();
     let start = out_lines.iter().position(|l| l.starts_with(";CONFORMAL:")).expect("a conformal block");
     start..start + out_lines.len() - input.lines().count()
+}
+
+/// Header lines the tool may rewrite (README: "Lines the tool rewrites").
+pub const REWRITTEN: [&str; 4] = [";LAYER_COUNT:", ";TIME:", ";Filament used:", ";M"];
+
+pub struct Expect {
+    pub offset: [f64; 3],
+    pub layer_height: f64,
+    pub line_width: f64,
+    pub filament_diameter: f64,
+    pub layers: usize,
+}
+
+pub const CURA_DEFAULTS: Expect =
+    Expect { offset: [117.5, 117.5, 0.0], layer_height: 0.2, line_width: 0.4, filament_diameter: 1.75, layers: 1 };
+
+/// Every property of must-show 1, checked on the bytes the tool wrote.
+pub fn check_combined(input: &str, output: &str, oracle: &Oracle, expect: &Expect) {
+    let block = block_lines(input, output);
+    let in_lines: Vec<&str> = input.lines().collect();
+    let out_lines: Vec<&str> = output.lines().collect();
+
+    // The mandrel's lines are unchanged, but for the listed header rewrites.
+    let outside = (0..block.start).chain(block.end..out_lines.len());
+    for (i, o) in outside.enumerate() {
+        let (a, b) = (in_lines[i], out_lines[o]);
+        if a != b {
+            assert!(REWRITTEN.iter().any(|p| a.starts_with(p)), "mandrel line {} changed: {a:?} -> {b:?}", i + 1);
+        }
+    }
+    let count =
+        |text: &[&str]| -> i64 { text.iter().find_map(|l| l.strip_prefix(";LAYER_COUNT:")).unwrap().parse().unwrap() };
+    assert_eq!(count(&out_lines), count(&in_lines) + expect.layers as i64);
+    let new_layers = out_lines[block.clone()].iter().filter(|l| l.starts_with(";LAYER:")).count();
+    assert_eq!(new_layers, expect.layers);
+
+    let all = moves(output);
+    let in_block: Vec<&Move> = all.iter().filter(|m| block.contains(&m.line)).collect();
+    let layer_of = |line: usize| out_lines[block.start..=line].iter().filter(|l| l.starts_with(";LAYER:")).count();
+    let filament_per_mm3 = 1.0 / (PI * (expect.filament_diameter / 2.0).powi(2));
+    let ratio = expect.line_width * expect.layer_height * filament_per_mm3;
+    let [ox, oy, oz] = expect.offset;
+    let extrusions: Vec<&&Move> = in_block.iter().filter(|m| m.extrudes()).collect();
+    assert!(extrusions.len() > 100, "only {} extrusions", extrusions.len());
+    for m in &extrusions {
+        let [x, y, z] = m.to;
+        let surface = oracle.top_z(x - ox, y - oy).expect("an extrusion point above the mesh") + oz;
+        let k = layer_of(m.line) as f64;
+        let above = z - surface;
+        assert!(
+            (above - k * expect.layer_height).abs() <= 0.03,
+            "line {}: {above:.4} mm above the mesh in layer {k}",
+            m.line + 1
+        );
+        assert!(m.xy_length() <= 1.0, "line {}: extrusion of {:.3} mm in XY", m.line + 1, m.xy_length());
+        assert!((m.de - ratio * m.length()).abs() <= 2e-5, "line {}: E {} for {:.4} mm", m.line + 1, m.de, m.length());
+    }
+    // Travels clear every printed point near their path by 0.2 mm.
+    for t in in_block.iter().filter(|m| m.rapid && m.xy_length() > 0.0) {
+        for p in &extrusions {
+            let (a, b, q) = (t.from, t.to, p.to);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let s = (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            let near = (a[0] + s * dx - q[0]).hypot(a[1] + s * dy - q[1]) <= 1.0;
+            let z = a[2] + s * (b[2] - a[2]);
+            assert!(
+                !near || z >= q[2] + 0.2,
+                "travel at line {} passes {:.3} mm over the pattern",
+                t.line + 1,
+                z - q[2]
+            );
+        }
+    }
+    // The end code's retraction still retracts by what it did.
+    if in_lines[block.start] == "G10" {
+        let block_text = &out_lines[block.clone()];
+        let last = block_text.iter().rposition(|l| *l == "G10" || *l == "G11");
+        assert!(last.is_none_or(|i| block_text[i] == "G11"), "the block leaves the filament retracted");
+        return;
+    }
+    let first_after = block.end;
+    let final_in = moves(input).into_iter().find(|m| m.line == block.start && m.de != 0.0);
+    let final_out = all.iter().find(|m| m.line == first_after && m.de != 0.0);
+    let (a, b) = (final_in.expect("Cura's final retraction"), final_out.expect("it is still there"));
+    assert!(a.de < 0.0 && (a.de - b.de).abs() < 1e-9, "final retraction {} became {}", a.de, b.de);
+}
+
+pub fn run_filter(args: &[&str], gcode: &str) -> String {
+    let out = conformal().args(args).arg(repo(gcode)).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+pub fn report_of(args: &[&str], gcode: &str) -> (String, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report.json");
+    let mut all: Vec<&str> = args.to_vec();
+    all.extend(["--report", report.to_str().unwrap()]);
+    let output = run_filter(&all, gcode);
+    (output, serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap())
+}
+
+/// The extruded paths of each conformal layer, as the output's own moves give them: a path is a
+/// run of extrusions each starting where the last ended.
+pub fn printed_paths(input: &str, output: &str) -> Vec<Vec<Vec<[f64; 3]>>> {
+    let block = block_lines(input, output);
+    let lines: Vec<&str> = output.lines().collect();
+    let mut layers: Vec<Vec<Vec<[f64; 3]>>> = Vec::new();
+    let all = moves(output);
+    let mut next_move = all.iter().peekable();
+    for i in block {
+        if lines[i].starts_with(";LAYER:") {
+            layers.push(Vec::new());
+        }
+        while let Some(m) = next_move.next_if(|m| m.line <= i) {
+            if m.line != i || layers.is_empty() {
+                continue;
+            }
+            let layer = layers.last_mut().unwrap();
+            if m.extrudes() {
+                match layer.last_mut() {
+                    Some(path) if path.last() == Some(&m.from) => path.push(m.to),
+                    _ => layer.push(vec![m.from, m.to]),
+                }
+            } else if m.xy_length() > 0.0 || m.de < 0.0 {
+                // A travel or a retraction: the next extrusion starts a new path.
+                layer.push(Vec::new());
+            }
+        }
+    }
+    for layer in &mut layers {
+        layer.retain(|p| !p.is_empty());
+    }
+    layers
+}
+
+fn near(a: [f64; 2], b: [f64; 2], tolerance: f64) -> bool {
+    (a[0] - b[0]).hypot(a[1] - b[1]) <= tolerance
+}
+
+fn off_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let s = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    (a[0] + s * dx - p[0]).hypot(a[1] + s * dy - p[1])
+}
+
+/// Whether `printed` is `source` subdivided: it starts and ends on the source's ends, passes every
+/// source vertex in order, and every point between lies on the source segment it is on.
+pub fn traces(source: &[[f64; 2]], printed: &[[f64; 2]], tolerance: f64) -> bool {
+    let (Some(&first), Some(&last)) = (printed.first(), printed.last()) else { return false };
+    if !near(first, source[0], tolerance) || !near(last, source[source.len() - 1], tolerance) {
+        return false;
+    }
+    let mut at = 0;
+    for &p in &printed[1..] {
+        if at + 1 < source.len() && near(p, source[at + 1], tolerance) {
+            at += 1;
+        }
+        if at + 1 < source.len() && off_segment(p, source[at], source[at + 1]) > tolerance {
+            return false;
+        }
+        if at + 1 == source.len() && !near(p, source[at], tolerance) {
+            return false;
+        }
+    }
+    at == source.len() - 1
+}
+
+/// Every source path is printed once (either way round) and nothing else is printed.
+pub fn assert_prints_the_paths(sources: &[Vec<[f64; 2]>], printed: &[Vec<[f64; 2]>], tolerance: f64) {
+    assert_eq!(printed.len(), sources.len(), "printed {} paths for {} in the file", printed.len(), sources.len());
+    let mut used = vec![false; sources.len()];
+    for path in printed {
+        let reversed: Vec<[f64; 2]> = path.iter().rev().copied().collect();
+        let found = (0..sources.len())
+            .find(|&i| !used[i] && (traces(&sources[i], path, tolerance) || traces(&sources[i], &reversed, tolerance)));
+        let i = found.unwrap_or_else(|| {
+            panic!("printed path from {:?} to {:?} traces no path of the file", path[0], path[path.len() - 1])
+        });
+        used[i] = true;
+    }
 }
