@@ -232,24 +232,24 @@ fn a_kicad_plot_prints_its_track_joined_into_one_run_without_retractions() {
     assert!(report["naive_travel"]["retractions"].as_u64().unwrap() > 5, "{report}");
 }
 
-/// The extrusion paths of a slice's first layer, by this test's own reading: after `;LAYER:0`,
-/// before `;LAYER:1`, skirt left out.
-fn first_layer_paths(text: &str) -> Vec<Vec<[f64; 2]>> {
+/// The extrusion paths of a slice's first layer, by this test's own reading: from the first layer
+/// marker to the second, skirt left out.
+fn first_layer_paths(text: &str, marker: &str, skirt: &str) -> Vec<Vec<[f64; 2]>> {
     let lines: Vec<&str> = text.lines().collect();
-    let start = lines.iter().position(|l| *l == ";LAYER:0").unwrap();
-    let end = lines.iter().position(|l| *l == ";LAYER:1").unwrap();
+    let mut markers = lines.iter().enumerate().filter(|(_, l)| l.starts_with(marker)).map(|(i, _)| i);
+    let (start, end) = (markers.next().unwrap(), markers.next().unwrap());
     let mut paths: Vec<Vec<[f64; 2]>> = Vec::new();
-    let mut skirt = false;
+    let mut in_skirt = false;
     let mut next = moves(text).into_iter().peekable();
     for (i, line) in lines.iter().enumerate().take(end).skip(start) {
         if let Some(kind) = line.strip_prefix(";TYPE:") {
-            skirt = kind == "SKIRT";
+            in_skirt = kind == skirt;
         }
         while let Some(m) = next.next_if(|m| m.line <= i) {
             if m.line != i {
                 continue;
             }
-            if m.extrudes() && !skirt {
+            if m.extrudes() && !in_skirt {
                 let (a, b) = ([m.from[0], m.from[1]], [m.to[0], m.to[1]]);
                 match paths.last_mut() {
                     Some(p) if p.last() == Some(&a) => p.push(b),
@@ -265,15 +265,21 @@ fn first_layer_paths(text: &str) -> Vec<Vec<[f64; 2]>> {
 }
 
 #[test]
-fn a_planar_slice_prints_its_first_layer_extrusions_where_they_are() {
-    // tests/fixtures/lattice.gcode: a flat window grid sliced by CuraEngine at the bed centre,
-    // like the saddle; its first layer's walls go onto the saddle in place.
-    let file = repo("tests/fixtures/lattice.gcode");
-    let sources = first_layer_paths(&std::fs::read_to_string(&file).unwrap());
-    assert!(sources.len() >= 10, "{} paths", sources.len());
-    let (layers, report) = printed(&[&format!("gcode:file={},keep=true", file.display())], &[]);
-    assert_eq!(report["missed"], 0);
-    assert_prints_the_paths(&sources, &layers[0], WRITTEN);
+fn planar_slices_print_their_first_layer_extrusions_where_they_are() {
+    // A flat window grid (tests/fixtures/lattice.stl) sliced at the bed centre, like the saddle, by
+    // CuraEngine and by PrusaSlicer; the first layer's walls go onto the saddle in place.
+    let slices = [
+        ("tests/fixtures/lattice.gcode", ";LAYER:", "SKIRT"),
+        ("tests/fixtures/lattice_prusa.gcode", ";LAYER_CHANGE", "Skirt/Brim"),
+    ];
+    for (file, marker, skirt) in slices {
+        let file = repo(file);
+        let sources = first_layer_paths(&std::fs::read_to_string(&file).unwrap(), marker, skirt);
+        assert!(sources.len() >= 10, "{} paths", sources.len());
+        let (layers, report) = printed(&[&format!("gcode:file={},keep=true", file.display())], &[]);
+        assert_eq!(report["missed"], 0);
+        assert_prints_the_paths(&sources, &layers[0], WRITTEN);
+    }
 }
 
 #[test]

@@ -19,11 +19,26 @@ pub struct MachineState {
     pub travel_feed: f64,
 }
 
-/// A `G0`–`G3` as executed: arcs are taken by their end point, as the mandrel's bookkeeping needs
-/// no more; the pattern reader refuses them.
+/// How a `G2`/`G3` names its centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ArcCenter {
+    /// `I`, `J`: from the start point.
+    Offset(glam::DVec2),
+    /// `R`: the radius; negative for the longer of the two arcs.
+    Radius(f64),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arc {
+    pub clockwise: bool,
+    pub center: ArcCenter,
+}
+
+/// A `G0`–`G3` as executed. Arcs end where they say; the mandrel's bookkeeping needs no more, and
+/// the planar G-code pattern flattens them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Move {
-    pub code: u8,
+    pub arc: Option<Arc>,
     pub from: DVec3,
     pub to: DVec3,
     /// Filament pushed (negative: pulled back) during the move.
@@ -97,8 +112,17 @@ impl MachineState {
                     None => 0.0,
                 };
                 self.e = before.e + extruded;
+                let center = match (get(b'I'), get(b'J'), get(b'R')) {
+                    (_, _, Some(r)) => Some(ArcCenter::Radius(r)),
+                    (None, None, None) => None,
+                    (i, j, None) => Some(ArcCenter::Offset(glam::DVec2::new(i.unwrap_or(0.0), j.unwrap_or(0.0)))),
+                };
+                let arc = match number as u8 {
+                    2 | 3 => center.map(|center| Arc { clockwise: number == 2.0, center }),
+                    _ => None,
+                };
                 let step = Move {
-                    code: number as u8,
+                    arc,
                     from: p,
                     to: self.position,
                     extruded,

@@ -3,7 +3,7 @@
 //! path; skirt and brim, and anything before the first layer marker, are not the design.
 
 use super::PatternError;
-use crate::gcode::machine::{Action, MachineState};
+use crate::gcode::machine::{Action, Arc, ArcCenter, MachineState, Move};
 use crate::gcode::scan;
 use glam::DVec3;
 
@@ -36,15 +36,7 @@ pub fn read(path: &str, bytes: &[u8], layer: Layer) -> Result<Vec<Vec<DVec3>>, P
         }
         let action = state.execute(line.code());
         let extruding = match action {
-            Action::Move(m) if m.extruded > 0.0 && m.xy_given && m.from.z == m.to.z => {
-                if m.code >= 2 {
-                    return Err(problem(
-                        Some(i + 1),
-                        "is an arc (G2/G3); arcs are not read yet: turn off arc fitting in the slicer".into(),
-                    ));
-                }
-                Some(m)
-            }
+            Action::Move(m) if m.extruded > 0.0 && m.xy_given && m.from.z == m.to.z => Some(m),
             _ => None,
         };
         match extruding.filter(|_| in_layers && !skipping) {
@@ -53,7 +45,10 @@ pub fn read(path: &str, bytes: &[u8], layer: Layer) -> Result<Vec<Vec<DVec3>>, P
                     close(&mut paths, &mut current);
                     current.push(m.from);
                 }
-                current.push(m.to);
+                match m.arc {
+                    Some(arc) => current.extend(flatten_arc(&m, arc).map_err(|e| problem(Some(i + 1), e))?),
+                    None => current.push(m.to),
+                }
             }
             // A travel, retraction, change of height or excluded move ends the path; comments
             // and settings do not.
@@ -81,6 +76,50 @@ pub fn read(path: &str, bytes: &[u8], layer: Layer) -> Result<Vec<Vec<DVec3>>, P
             Ok(paths.into_iter().filter(|p| p[0].z == z).collect())
         }
     }
+}
+
+/// The largest gap between an arc and its chords, in mm.
+const ARC_TOLERANCE_MM: f64 = 0.005;
+
+/// The points after the start of a `G2`/`G3` in the plane, as chords within the tolerance.
+fn flatten_arc(m: &Move, arc: Arc) -> Result<Vec<DVec3>, String> {
+    let (from, to) = (m.from.truncate(), m.to.truncate());
+    let center = match arc.center {
+        ArcCenter::Offset(offset) => from + offset,
+        ArcCenter::Radius(r) => {
+            let chord = to - from;
+            let half = chord.length() / 2.0;
+            if half == 0.0 || r.abs() < half - 1e-9 {
+                return Err(format!("the arc's radius {r} cannot span its chord of {:.4} mm", 2.0 * half));
+            }
+            let rise = (r * r - half * half).max(0.0).sqrt();
+            // Marlin's convention: a positive R takes the shorter arc.
+            let left = chord.perp() / (2.0 * half);
+            let side = if arc.clockwise == (r > 0.0) { -1.0 } else { 1.0 };
+            (from + to) / 2.0 + left * rise * side
+        }
+    };
+    let radius = from.distance(center);
+    if !(radius > 0.0 && radius.is_finite()) {
+        return Err("the arc has no radius".into());
+    }
+    let (a0, a1) = ((from - center).to_angle(), (to - center).to_angle());
+    let tau = std::f64::consts::TAU;
+    let mut sweep = if arc.clockwise { -(a0 - a1).rem_euclid(tau) } else { (a1 - a0).rem_euclid(tau) };
+    if sweep == 0.0 {
+        sweep = if arc.clockwise { -tau } else { tau }; // a full circle
+    }
+    let step = 2.0 * (1.0 - (ARC_TOLERANCE_MM / radius).min(1.0)).acos();
+    let n = ((sweep.abs() / step).ceil() as usize).clamp(1, 100_000);
+    let mut points: Vec<DVec3> = (1..n)
+        .map(|k| {
+            let t = k as f64 / n as f64;
+            let p = center + glam::DVec2::from_angle(a0 + sweep * t) * radius;
+            p.extend(m.from.z + (m.to.z - m.from.z) * t)
+        })
+        .collect();
+    points.push(m.to);
+    Ok(points)
 }
 
 fn is_layer_marker(text: &[u8]) -> bool {
@@ -113,10 +152,33 @@ mod tests {
     }
 
     #[test]
-    fn a_missing_layer_or_an_arc_is_refused() {
+    fn a_missing_layer_or_an_impossible_arc_is_refused() {
         let err = read("l.gcode", FILE, Layer::Nth(3)).unwrap_err().to_string();
         assert_eq!(err, "l.gcode: has 2 printed heights, so it has no layer 3");
-        let err = read("l.gcode", b";LAYER:0\nG1 X1 Y1 Z0.2\nG2 X2 Y2 I1 J0 E1\n", Layer::All).unwrap_err().to_string();
-        assert!(err.starts_with("l.gcode:3: is an arc"), "{err}");
+        let err = read("l.gcode", b";LAYER:0\nG1 X0 Y0 Z0.2\nG2 X4 Y0 R1 E1\n", Layer::All).unwrap_err().to_string();
+        assert!(err.starts_with("l.gcode:3: the arc's radius 1 cannot span"), "{err}");
+    }
+
+    #[test]
+    fn arcs_are_flattened_on_their_circle_the_right_way_round() {
+        // From (0,0) to (2,0) about (1,0): G2 (clockwise) passes over the top, G3 below; R=1 is
+        // the same half circle; a full circle with I alone.
+        let cases: [(&[u8], f64, f64); 4] = [
+            (b"G2 X2 Y0 I1 J0 E1", 1.0, std::f64::consts::PI),
+            (b"G3 X2 Y0 I1 J0 E1", -1.0, std::f64::consts::PI),
+            (b"G2 X2 Y0 R1 E1", 1.0, std::f64::consts::PI),
+            (b"G3 X0 Y0 I1 J0 E1", -1.0, std::f64::consts::TAU),
+        ];
+        for (line, side, sweep) in cases {
+            let file = [b";LAYER:0\nG1 X0 Y0 Z0.2\n".as_slice(), line, b"\n"].concat();
+            let path = &read("a.gcode", &file, Layer::All).unwrap()[0];
+            let length: f64 = path.windows(2).map(|w| w[0].distance(w[1])).sum();
+            assert!((length - sweep).abs() < 0.02, "{}: {length}", String::from_utf8_lossy(line));
+            let mid = path[path.len() / 2];
+            assert!(mid.y * side > 0.0 || sweep > 4.0, "{}: passes {mid}", String::from_utf8_lossy(line));
+            for p in path {
+                assert!((p.truncate().distance(glam::DVec2::new(1.0, 0.0)) - 1.0).abs() < 1e-9);
+            }
+        }
     }
 }
