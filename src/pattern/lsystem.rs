@@ -5,8 +5,7 @@ use super::{Path2, PatternError, Spec};
 use glam::DVec2;
 use std::collections::HashMap;
 
-/// Beyond any print, and within memory: the turtle's moves are counted before it walks.
-pub const MAX_MOVES: f64 = 20_000_000.0;
+use super::MAX_POINTS;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct LSystem {
@@ -79,9 +78,10 @@ impl LSystem {
             skip: value("move").unwrap_or("f").to_string(),
         };
         let moves = system.moves();
-        if moves > MAX_MOVES {
+        // Counted before the turtle walks, so a runaway expansion costs nothing.
+        if moves > MAX_POINTS as f64 {
             return Err(spec.invalid(format!(
-                "{} iterations make about {moves:.3e} moves, more than the {MAX_MOVES:e} this tool walks",
+                "{} iterations make about {moves:.3e} moves, more than the {MAX_POINTS} this tool draws",
                 system.iterations
             )));
         }
@@ -111,7 +111,8 @@ impl LSystem {
     /// The drawn paths, in steps of length 1, starting at the origin heading +X. A move without
     /// drawing, or a `]` that returns the turtle elsewhere, starts a new path.
     pub fn walk(&self) -> Vec<Path2> {
-        let mut turtle = Turtle { at: DVec2::ZERO, heading: 0, saved: Vec::new(), paths: Vec::new(), path: vec![] };
+        let mut turtle =
+            Turtle { at: DVec2::ZERO, heading: Heading::default(), saved: Vec::new(), paths: Vec::new(), path: vec![] };
         for symbol in self.axiom.chars() {
             self.expand(symbol, self.iterations, &mut turtle);
         }
@@ -167,11 +168,25 @@ fn read_file(
     Ok(())
 }
 
+/// Turns counted, not summed, so that no rounding builds up over millions of them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Heading {
+    /// Multiples of the angle.
+    turns: i64,
+    /// `|`: exactly 180°, whatever the angle.
+    about: bool,
+}
+
+impl Heading {
+    fn degrees(self, angle_deg: f64) -> f64 {
+        self.turns as f64 * angle_deg + if self.about { 180.0 } else { 0.0 }
+    }
+}
+
 struct Turtle {
     at: DVec2,
-    /// In multiples of the angle, so that no rounding builds up over millions of turns.
-    heading: i64,
-    saved: Vec<(DVec2, i64)>,
+    heading: Heading,
+    saved: Vec<(DVec2, Heading)>,
     paths: Vec<Path2>,
     path: Path2,
 }
@@ -191,9 +206,9 @@ fn unit(degrees: f64) -> DVec2 {
 impl Turtle {
     fn act(&mut self, symbol: char, system: &LSystem) {
         match symbol {
-            '+' => self.heading += 1,
-            '-' => self.heading -= 1,
-            '|' => self.heading += (180.0 / system.angle_deg).round() as i64,
+            '+' => self.heading.turns += 1,
+            '-' => self.heading.turns -= 1,
+            '|' => self.heading.about = !self.heading.about,
             '[' => self.saved.push((self.at, self.heading)),
             ']' => {
                 if let Some((at, heading)) = self.saved.pop() {
@@ -207,12 +222,12 @@ impl Turtle {
                 if self.path.is_empty() {
                     self.path.push(self.at);
                 }
-                self.at += unit(self.heading as f64 * system.angle_deg);
+                self.at += unit(self.heading.degrees(system.angle_deg));
                 self.path.push(self.at);
             }
             c if system.skip.contains(c) => {
                 self.finish_path();
-                self.at += unit(self.heading as f64 * system.angle_deg);
+                self.at += unit(self.heading.degrees(system.angle_deg));
             }
             _ => {}
         }
@@ -268,5 +283,13 @@ mod tests {
         super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
         let err = LSystem::from_spec(&spec).unwrap_err().to_string();
         assert!(err.contains("1.074e9 moves"), "{err}");
+    }
+
+    #[test]
+    fn a_turn_back_is_half_a_turn_at_any_angle() {
+        let mut spec = Spec::parse("lsystem:axiom=FF|F,angle=70,iterations=0").unwrap();
+        super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
+        let path = &LSystem::from_spec(&spec).unwrap().walk()[0];
+        assert_eq!(path.last(), Some(&DVec2::X));
     }
 }

@@ -27,6 +27,10 @@ use sine::Sine;
 use spiral::Spiral;
 use zigzag::Zigzag;
 
+/// The most points a built-in pattern draws before subdivision: far beyond a print, within memory.
+/// Each checks its count before drawing.
+pub const MAX_POINTS: usize = 20_000_000;
+
 /// A continuous run of the pattern: the nozzle extrudes from each point to the next.
 pub type Path2 = Vec<DVec2>;
 
@@ -89,9 +93,9 @@ impl Pattern {
                 (paths, Scale::Millimetres)
             }
             Shape::Honeycomb(comb) => (comb.paths(area()?)?, Scale::Millimetres),
-            Shape::Sine(sine) => (sine.paths(area()?), Scale::Millimetres),
+            Shape::Sine(sine) => (sine.paths(area()?)?, Scale::Millimetres),
             Shape::Zigzag(zigzag) => (zigzag.paths(area()?), Scale::Millimetres),
-            Shape::Spiral(spiral) => (spiral.paths(area()?), Scale::Millimetres),
+            Shape::Spiral(spiral) => (spiral.paths(area()?)?, Scale::Millimetres),
             Shape::Drawing(paths) => {
                 let keep = self.placement.keeps_coordinates();
                 let flat = |p: &DVec3| if keep { frame.to_plane(*p) } else { p.truncate() };
@@ -112,7 +116,13 @@ fn read_drawing(spec: &Spec) -> Result<Vec<Vec<DVec3>>, PatternError> {
     })?;
     match spec.name.as_str() {
         "points" => points::read(path, &bytes),
-        "svg" => svg::read(path, &bytes, spec.positive("tolerance", "mm")?.unwrap_or(0.01)),
+        "svg" => {
+            let tolerance = spec.positive("tolerance", "mm")?.unwrap_or_default();
+            if tolerance < 1e-4 {
+                return Err(spec.bad_value("tolerance", "at least 0.0001 mm"));
+            }
+            svg::read(path, &bytes, tolerance)
+        }
         _ => {
             let layer = match spec.get("layer") {
                 Some("all") => planar_gcode::Layer::All,
@@ -131,6 +141,16 @@ mod tests {
     fn unknown_pattern_lists_the_known_ones() {
         let err = Pattern::parse("peano:order=2").unwrap_err().to_string();
         assert!(err.contains("peano") && err.contains("hilbert, hexagonal"), "{err}");
+    }
+
+    #[test]
+    fn runaway_patterns_are_refused_before_they_are_drawn() {
+        let foot = Footprint { min: DVec2::ZERO, max: DVec2::new(1e4, 1e4) };
+        let frame = Frame::new(DVec3::NEG_Z).unwrap();
+        for spec in ["sine:wavelength=0.001", "spiral:spacing=0.05", "hexagonal:cell=0.01"] {
+            let err = Pattern::parse(spec).unwrap().paths(&foot, &frame, 0.0).unwrap_err().to_string();
+            assert!(err.contains("this tool draws"), "{spec}: {err}");
+        }
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! Parallel sinusoids, the paper's wave pattern.
 
-use super::{Path2, PatternError, Spec};
+use super::{MAX_POINTS, Path2, PatternError, Spec};
 use glam::DVec2;
 use std::f64::consts::TAU;
 
@@ -31,13 +31,24 @@ impl Sine {
         })
     }
 
-    pub fn paths(&self, area: DVec2) -> Vec<Path2> {
+    pub fn paths(&self, area: DVec2) -> Result<Vec<Path2>, PatternError> {
         let length = self.length.unwrap_or(area.x);
         let count = self.count.unwrap_or_else(|| {
             (((area.y - 2.0 * self.amplitude) / self.spacing).floor() + 1.0).clamp(1.0, 100_000.0) as u32
         });
-        let steps = ((length / self.wavelength * SAMPLES_PER_WAVE).ceil() as usize).clamp(1, 10_000_000);
-        (0..count)
+        let steps = (length / self.wavelength * SAMPLES_PER_WAVE).ceil().max(1.0);
+        if steps * count as f64 > MAX_POINTS as f64 {
+            return Err(PatternError::Invalid {
+                pattern: "sine".into(),
+                problem: format!(
+                    "{count} curves of {length} mm at a wavelength of {} mm make {:.3e} points, more than the {MAX_POINTS} this tool draws",
+                    self.wavelength,
+                    steps * count as f64
+                ),
+            });
+        }
+        let steps = steps as usize;
+        Ok((0..count)
             .map(|i| {
                 let axis = i as f64 * self.spacing;
                 (0..=steps)
@@ -47,6 +58,6 @@ impl Sine {
                     })
                     .collect()
             })
-            .collect()
+            .collect())
     }
 }

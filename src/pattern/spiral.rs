@@ -1,6 +1,6 @@
 //! An Archimedean spiral, r = spacing × θ / 2π, from the centre out.
 
-use super::{Path2, PatternError, Spec};
+use super::{MAX_POINTS, Path2, PatternError, Spec};
 use glam::DVec2;
 use std::f64::consts::TAU;
 
@@ -27,7 +27,7 @@ impl Spiral {
         Ok(spiral)
     }
 
-    pub fn paths(&self, area: DVec2) -> Vec<Path2> {
+    pub fn paths(&self, area: DVec2) -> Result<Vec<Path2>, PatternError> {
         let radius = self.radius.unwrap_or(0.5 * area.min_element()).min(self.spacing * 1e5);
         let end = TAU * radius / self.spacing;
         let mut path = vec![DVec2::ZERO];
@@ -37,7 +37,16 @@ impl Spiral {
             // A chord of angle dθ on radius r strays r(1 − cos(dθ/2)) ≈ r dθ²/8 from the arc.
             theta = (theta + (8.0 * TOLERANCE_MM / r).sqrt().min(0.5)).min(end);
             path.push(DVec2::from_angle(theta) * (self.spacing * theta / TAU));
+            if path.len() > MAX_POINTS {
+                return Err(PatternError::Invalid {
+                    pattern: "spiral".into(),
+                    problem: format!(
+                        "a radius of {radius} mm at {} mm spacing takes more than the {MAX_POINTS} points this tool draws",
+                        self.spacing
+                    ),
+                });
+            }
         }
-        vec![path]
+        Ok(vec![path])
     }
 }
