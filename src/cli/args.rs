@@ -9,6 +9,7 @@ use std::path::PathBuf;
 /// path beside its options, which clap cannot mix with subcommands in one derived parser.
 pub enum Invocation {
     Filter(FilterArgs),
+    Inspect(FilterArgs),
     Project(ProjectArgs),
     Patterns,
 }
@@ -19,6 +20,11 @@ pub fn parse() -> Invocation {
         Some("project") => {
             args.remove(1);
             Invocation::Project(ProjectArgs::parse_from(args))
+        }
+        Some("inspect") => {
+            args.remove(1);
+            args[0] = "conformal inspect".into();
+            Invocation::Inspect(FilterArgs::parse_from(args))
         }
         Some("patterns") => {
             args.remove(1);
@@ -36,8 +42,8 @@ pub struct Projection {
     #[arg(long, value_name = "STL")]
     pub mesh: PathBuf,
     /// A pattern, NAME:key=value,... (e.g. hilbert:order=4,size=60; `conformal patterns` lists
-    /// them). Repeat to print several in the same layers.
-    #[arg(long, value_name = "SPEC", required = true)]
+    /// them). Repeat to print several in the same layers. Required but by `inspect`.
+    #[arg(long, value_name = "SPEC")]
     pub pattern: Vec<String>,
     /// The projection direction: each point lands on the first surface a ray along it meets.
     #[arg(long, value_name = "X,Y,Z", default_value = "0,0,-1", value_parser = vec3, allow_hyphen_values = true)]
@@ -62,12 +68,17 @@ pub struct Projection {
 #[command(
     name = "conformal",
     version,
-    after_help = "Commands:\n  conformal patterns                                the patterns, their parameters and defaults\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)"
+    after_help = "Commands:\n  conformal inspect INPUT --mesh STL [...]          what the filter would do, without doing it\n  conformal patterns                                the patterns, their parameters and defaults\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)"
 )]
 pub struct FilterArgs {
     /// The mandrel's G-code; `-` or nothing reads stdin.
     #[arg(value_name = "INPUT")]
     pub input: Option<PathBuf>,
+    /// Rewrite INPUT with the result, atomically, as PrusaSlicer, SuperSlicer and OrcaSlicer run
+    /// post-processing scripts (they append the file's path); on failure it is left as it was.
+    /// Defaults come from their SLIC3R_* variables before the file's own.
+    #[arg(long)]
+    pub in_place: bool,
     #[command(flatten)]
     pub projection: Projection,
     /// How many conformal layers to print.

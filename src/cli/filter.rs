@@ -4,15 +4,17 @@ use super::args::FilterArgs;
 use super::cast::Caster;
 use super::inputs::{display, parse_patterns, read_bytes, read_mesh};
 use super::output::write_output;
-use super::report::Report;
+use super::report::{MandrelReport, Report};
+use super::slic3r_env;
 use conformal::Error;
 use conformal::gcode::Mandrel;
-use conformal::gcode::assemble::{PrintSettings, combine};
+use conformal::gcode::assemble::{Combined, PrintSettings, combine};
 use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::{Footprint, Pattern};
-use conformal::projection::{Course, MAX_POINTS, stack_layers};
+use conformal::projection::{Course, LayerPlan, MAX_POINTS, stack_layers};
 use glam::DVec2;
+use std::path::Path;
 use std::time::Instant;
 
 /// Travels between paths run this far above the highest point of the mandrel and the pattern.
@@ -26,7 +28,36 @@ fn positive(name: &str, value: f64) -> Result<f64, Error> {
     }
 }
 
+/// Everything a run of the filter computes before it writes a byte.
+pub struct Job {
+    pub file: Vec<u8>,
+    pub mandrel: Mandrel,
+    pub settings: PrintSettings,
+    /// `None` when no pattern was given (`inspect` without `--pattern`).
+    pub combined: Option<Combined>,
+    pub report: Report,
+}
+
 pub fn run(args: &FilterArgs) -> Result<(), Error> {
+    let target = match (args.in_place, args.input.as_deref(), args.projection.output.as_deref()) {
+        (false, _, output) => output,
+        (true, Some(input), None) if input != Path::new("-") => Some(input),
+        (true, _, Some(_)) => return Err(Error::Usage("--in-place rewrites INPUT, so it takes no --output".into())),
+        (true, _, None) => return Err(Error::Usage("--in-place needs the G-code file to rewrite as INPUT".into())),
+    };
+    if args.projection.pattern.is_empty() {
+        return Err(Error::Usage("give at least one --pattern SPEC (`conformal patterns` lists them)".into()));
+    }
+    let job = prepare(args)?;
+    let combined = job.combined.expect("patterns were given");
+    if let Some(path) = &args.projection.report {
+        write_output(Some(path), |w| w.write_all(job.report.to_json().as_bytes()))?;
+    }
+    write_output(target, |w| combined.write_to(&job.file, w))
+}
+
+/// Reads, places, projects, orders and assembles; writes nothing.
+pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
     let started = Instant::now();
     let p = &args.projection;
     let patterns = parse_patterns(&p.pattern)?;
@@ -40,7 +71,9 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     let mesh = read_mesh(&p.mesh)?;
     let read_s = started.elapsed().as_secs_f64();
 
-    let layer_height = match args.layer_height.or(mandrel.layer_height).or(mandrel.setting("layer_height")) {
+    // Flags, then PrusaSlicer's environment for its post-processing scripts, then the file.
+    let (file_says, env) = (mandrel.defaults(), slic3r_env::defaults());
+    let layer_height = match args.layer_height.or(env.layer_height).or(file_says.layer_height) {
         Some(h) => positive("layer-height", h)?,
         None => {
             return Err(Error::Usage(format!(
@@ -48,11 +81,16 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             )));
         }
     };
-    let line_width = positive("line-width", args.line_width.or(mandrel.setting("line_width")).unwrap_or(0.4))?;
-    let filament_diameter =
-        positive("filament-diameter", args.filament_diameter.or(mandrel.setting("material_diameter")).unwrap_or(1.75))?;
+    let line_width = args.line_width.or(env.line_width).or(file_says.line_width).unwrap_or(0.4);
+    let line_width = positive("line-width", line_width)?;
+    let filament_diameter = args.filament_diameter.or(env.filament_diameter).or(file_says.filament_diameter);
+    let filament_diameter = positive("filament-diameter", filament_diameter.unwrap_or(1.75))?;
     let speed = positive("speed", args.speed)?;
-    let initial_layer_height = args.initial_layer_height.or(mandrel.setting("layer_height_0")).unwrap_or(layer_height);
+    let initial_layer_height = args
+        .initial_layer_height
+        .or(env.initial_layer_height)
+        .or(file_says.initial_layer_height)
+        .unwrap_or(layer_height);
 
     let clock = Instant::now();
     let index = PlanarIndex::build(&mesh, frame);
@@ -61,8 +99,12 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
 
     let placement_error =
         |source| Error::Placement { path: gcode_name.clone(), mesh: mesh_name.clone(), source: Box::new(source) };
-    let mut report =
-        Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
+    let mut report = Report {
+        triangles: mesh.triangles.len(),
+        degenerate_triangles: mesh.degenerate_dropped,
+        mandrel: Some(MandrelReport::of(&mandrel, &file)),
+        ..Report::default()
+    };
     let offset = match args.offset {
         Some(offset) => {
             report.offset_source = "given";
@@ -100,7 +142,10 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         max_segment: p.max_segment,
     };
     let clock = Instant::now();
-    let plan = args.layer_strategy.plan(args.layers as usize, patterns.len());
+    let plan = match patterns.len() {
+        0 => LayerPlan { sources: Vec::new(), courses: Vec::new() },
+        n => args.layer_strategy.plan(args.layers as usize, n),
+    };
     let mut sources = Vec::with_capacity(plan.sources.len());
     for source in &plan.sources {
         let chosen: Vec<&Pattern> = source.patterns.iter().map(|&i| &patterns[i]).collect();
@@ -137,25 +182,22 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         speed_mm_s: speed,
         travel_z: highest + TRAVEL_CLEARANCE_MM,
     };
-    let note = format!(
-        "{} layer(s) of {}, layer strategy {}",
-        layers.len(),
-        patterns.iter().map(|p| p.spec()).collect::<Vec<_>>().join(" + "),
-        args.layer_strategy
-    );
-    let combined = combine(&mandrel, &layers, &settings, &note);
-    report.layers = Some(combined.layers);
-    report.extrusions = Some(combined.extrusions);
-    report.filament_mm = Some(combined.filament_mm);
-    report.print_time_s = Some(combined.seconds);
+    let combined = (!patterns.is_empty()).then(|| {
+        let specs: Vec<&str> = patterns.iter().map(|p| p.spec()).collect();
+        let note =
+            format!("{} layer(s) of {}, layer strategy {}", layers.len(), specs.join(" + "), args.layer_strategy);
+        combine(&mandrel, &layers, &settings, &note)
+    });
+    if let Some(combined) = &combined {
+        report.layers = Some(combined.layers);
+        report.extrusions = Some(combined.extrusions);
+        report.filament_mm = Some(combined.filament_mm);
+        report.print_time_s = Some(combined.seconds);
+    }
     report.read_s = read_s;
     report.index_build_s = index_build_s;
     report.total_s = started.elapsed().as_secs_f64();
-
-    if let Some(path) = &p.report {
-        write_output(Some(path), |w| w.write_all(report.to_json().as_bytes()))?;
-    }
-    write_output(p.output.as_deref(), |w| combined.write_to(&file, w))
+    Ok(Job { file, mandrel, settings, combined, report })
 }
 
 fn record_fit(report: &mut Report, residual: f64, samples: usize, misfit: usize) {

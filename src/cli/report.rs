@@ -1,10 +1,14 @@
 //! The `--report` JSON: what the run found and did, for people and for other tools.
 
+use conformal::gcode::{Dialect, Mandrel};
 use conformal::projection::Travel;
 use serde::Serialize;
 
 #[derive(Debug, Default, Serialize)]
 pub struct Report {
+    /// What was read of the mandrel's G-code (the filter and `inspect`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mandrel: Option<MandrelReport>,
     pub triangles: usize,
     pub degenerate_triangles: usize,
     pub patterns: Vec<String>,
@@ -40,5 +44,34 @@ pub struct Report {
 impl Report {
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("the report serialises") + "\n"
+    }
+}
+
+#[derive(Debug, Serialize)]
+pub struct MandrelReport {
+    pub dialect: Dialect,
+    pub flavor: String,
+    /// "absolute" (M82) or "relative" (M83) where the new layers go.
+    pub extrusion: &'static str,
+    pub volumetric: bool,
+    pub layers: usize,
+    pub raft: bool,
+    /// Where the new layers go: the byte offset, and the line (from 1) they come before.
+    pub insertion_byte: usize,
+    pub insertion_line: usize,
+}
+
+impl MandrelReport {
+    pub fn of(mandrel: &Mandrel, file: &[u8]) -> Self {
+        MandrelReport {
+            dialect: mandrel.dialect,
+            flavor: mandrel.flavor.clone(),
+            extrusion: if mandrel.state.e_is_relative() { "relative" } else { "absolute" },
+            volumetric: mandrel.volumetric,
+            layers: mandrel.layers,
+            raft: mandrel.raft,
+            insertion_byte: mandrel.insertion,
+            insertion_line: memchr::memchr_iter(b'\n', &file[..mandrel.insertion]).count() + 1,
+        }
     }
 }

@@ -2,7 +2,7 @@
 //! values that must change rewritten in place, and every other mandrel byte copied as it is.
 
 use super::emit::{ExtruderSetup, GcodeWriter};
-use super::mandrel::{HeaderField, Mandrel, Retraction};
+use super::mandrel::{Dialect, HeaderField, Mandrel, Retraction};
 use crate::projection::{Layer, joins};
 use glam::DVec3;
 use std::io::{self, Write};
@@ -67,15 +67,31 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
     let travel_feed = state.travel_feed;
     let mut extrusions = 0;
     let mut filament_mm = 0.0;
-    w.line(&format!(";CONFORMAL: {note}"));
-    if state.relative_xyz {
-        w.line("G90");
-    }
     // Where the last path ended, exactly: the writer's own position is rounded to the file's decimals.
     let mut last_end = state.position;
     for (k, layer) in layers.iter().enumerate() {
-        w.line(&format!(";LAYER:{}", mandrel.last_layer + 1 + k as i64));
-        w.line(";TYPE:SKIN");
+        match mandrel.dialect {
+            Dialect::Cura => {
+                w.line(&format!(";LAYER:{}", mandrel.last_layer + 1 + k as i64));
+                w.line(";TYPE:SKIN");
+            }
+            Dialect::PrusaSlicer => {
+                // `;Z:` is a planar layer's height; a conformal layer's top is its highest point.
+                let top = layer.paths.iter().flatten().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
+                w.line(";LAYER_CHANGE");
+                w.line(&format!(";Z:{top:.3}"));
+                w.line(&format!(";HEIGHT:{}", settings.layer_height));
+                w.line(";TYPE:Top solid infill");
+            }
+        }
+        // Inside the first new layer, so that scripts that go layer by layer (Cura's list of
+        // layers, PrusaSlicer's markers) find the block's every line in a layer.
+        if k == 0 {
+            w.line(&format!(";CONFORMAL: {note}"));
+            if state.relative_xyz {
+                w.line("G90");
+            }
+        }
         for path in &layer.paths {
             let start = path[0];
             let here = w.position();
@@ -97,7 +113,9 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
                 extrusions += 1;
             }
         }
-        w.line(&format!(";TIME_ELAPSED:{:.6}", mandrel.elapsed_s + w.seconds()));
+        if mandrel.dialect == Dialect::Cura {
+            w.line(&format!(";TIME_ELAPSED:{:.6}", mandrel.elapsed_s + w.seconds()));
+        }
     }
     // Hand the machine back as the mandrel's end code expects it: retracted or not as before, E
     // where its final retraction counts from, the old feed rate and positioning mode.
@@ -119,6 +137,18 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
     splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.into_bytes() });
     splices.sort_by_key(|s| s.range.start);
     Combined { splices, layers: layers.len(), extrusions, seconds, filament_mm }
+}
+
+/// PrusaSlicer's way of writing a duration: `1d 2h 3m 4s`, leading zero units left out.
+fn dhms(seconds: f64) -> String {
+    let s = seconds.round() as u64;
+    let (d, h, m, s) = (s / 86400, s / 3600 % 24, s / 60 % 60, s % 60);
+    match (d, h, m) {
+        (0, 0, 0) => format!("{s}s"),
+        (0, 0, _) => format!("{m}m {s}s"),
+        (0, _, _) => format!("{h}h {m}m {s}s"),
+        _ => format!("{d}d {h}h {m}m {s}s"),
+    }
 }
 
 /// Cura's command line writes these placeholders; only real values are brought up to date.
@@ -150,6 +180,17 @@ fn header_splices(
     if let Some(volume) = mandrel.volume_used.as_ref().filter(|f| !is_placeholder(f)) {
         let area = std::f64::consts::PI * 0.25 * mandrel.setting("material_diameter").unwrap_or(2.85).powi(2);
         splices.push(replace(volume, format!("{:.2}", volume.value + filament_mm * area)));
+    }
+    let stats = &mandrel.prusa_stats;
+    if let Some(used) = &stats.filament_mm {
+        splices.push(replace(used, format!("{:.2}", used.value + filament_mm)));
+    }
+    if let Some(volume) = &stats.filament_cm3 {
+        let area = std::f64::consts::PI * 0.25 * mandrel.setting("filament_diameter").unwrap_or(1.75).powi(2);
+        splices.push(replace(volume, format!("{:.2}", volume.value + filament_mm * area / 1000.0)));
+    }
+    for time in &stats.times {
+        splices.push(replace(time, dhms(time.value + seconds)));
     }
     let points = || layers.iter().flat_map(|l| l.paths.iter().flatten());
     let lo = points().fold(DVec3::splat(f64::INFINITY), |m, p| m.min(*p));

@@ -16,8 +16,16 @@ pub enum GcodeError {
     Binary,
     #[error("it is empty")]
     Empty,
-    #[error("it has no layers: no `;LAYER:n` comment, as Cura writes at each layer (is it G-code from Cura?)")]
+    #[error(
+        "it has no layers: no `;LAYER:n` comment, as Cura writes at each layer, nor `;LAYER_CHANGE`, as \
+         PrusaSlicer writes (is it G-code from one of them?)"
+    )]
     NoLayers,
+    #[error(
+        "its last layer has no end that shows where the new layers would go: no `;TYPE:Custom` end code \
+         nor `; filament used` statistics after it (is the file cut short?)"
+    )]
+    NoPrusaLayerEnd,
     #[error(
         "its last layer (`;LAYER:{0}`) has no `;TIME_ELAPSED:` line to mark its end, where the new layers \
          would go (is the file cut short?)"
@@ -41,8 +49,39 @@ pub struct Retraction {
     pub firmware: bool,
 }
 
+/// Whose conventions the file follows: where layers begin and end, what the walls are called.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Dialect {
+    /// `;LAYER:n` … `;TIME_ELAPSED:t`, `;TYPE:WALL-OUTER`.
+    Cura,
+    /// PrusaSlicer and its forks: `;LAYER_CHANGE` / `;Z:` / `;HEIGHT:`, `;TYPE:External perimeter`,
+    /// the end code under `;TYPE:Custom`, statistics and the `; key = value` config block last.
+    PrusaSlicer,
+}
+
+/// What the slicer says of the print that the pattern's layers should match; flags win over it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SlicerDefaults {
+    pub layer_height: Option<f64>,
+    pub line_width: Option<f64>,
+    pub filament_diameter: Option<f64>,
+    pub initial_layer_height: Option<f64>,
+}
+
+/// PrusaSlicer's statistics lines, rewritten to count the pattern.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PrusaStats {
+    /// `; filament used [mm] =`
+    pub filament_mm: Option<HeaderField>,
+    /// `; filament used [cm3] =`
+    pub filament_cm3: Option<HeaderField>,
+    /// `; estimated printing time (normal mode) =` and `(silent mode)`, as `1h 2m 3s`, in seconds.
+    pub times: Vec<HeaderField>,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mandrel {
+    pub dialect: Dialect,
     pub flavor: String,
     /// E counts mm³ of filament rather than mm (Cura's UltiGCode and volumetric RepRap flavours).
     pub volumetric: bool,
@@ -59,6 +98,8 @@ pub struct Mandrel {
     /// `;MINX:`, `;MINY:`, `;MINZ:`, `;MAXX:`, `;MAXY:`, `;MAXZ:`.
     pub extent: [Option<HeaderField>; 6],
     pub last_layer: i64,
+    /// Layers seen, raft layers included.
+    pub layers: usize,
     /// Raft layers (`;LAYER:-n`) come first.
     pub raft: bool,
     /// The nozzle height of the first model layer, `;LAYER:0`.
@@ -70,9 +111,15 @@ pub struct Mandrel {
     pub state: MachineState,
     pub elapsed_s: f64,
     pub retraction: Option<Retraction>,
-    /// Extruded segments of `;TYPE:WALL-OUTER`, in G-code coordinates.
+    /// Extruded segments of the outer walls, in G-code coordinates.
     pub outer_walls: Vec<[DVec3; 2]>,
+    pub prusa_stats: PrusaStats,
+    /// The resolved width PrusaSlicer states in its header.
+    pub external_perimeter_width: Option<f64>,
 }
+
+/// `;TYPE:` of the outermost wall: Cura, PrusaSlicer, OrcaSlicer and Bambu Studio.
+const OUTER_WALLS: [&[u8]; 3] = [b"WALL-OUTER", b"External perimeter", b"Outer wall"];
 
 const EXTENT_KEYS: [&[u8]; 6] = [b"MINX:", b"MINY:", b"MINZ:", b"MAXX:", b"MAXY:", b"MAXZ:"];
 
@@ -86,6 +133,27 @@ fn field(line: &Line, value: &[u8]) -> Option<HeaderField> {
         value_range: line.start + offset..line.start + offset + number.len(),
         value: scan::parse_f64(number)?,
     })
+}
+
+/// A PrusaSlicer duration, `1d 2h 3m 4s` with leading units left out, as seconds.
+fn duration_field(line: &Line, value: &[u8]) -> Option<HeaderField> {
+    let text = std::str::from_utf8(value).ok()?;
+    let lead = text.len() - text.trim_start().len();
+    let trimmed = text.trim();
+    let mut seconds = 0.0;
+    for part in trimmed.split_whitespace() {
+        let (number, unit) = part.split_at(part.len().checked_sub(1)?);
+        let scale = match unit {
+            "d" => 86400.0,
+            "h" => 3600.0,
+            "m" => 60.0,
+            "s" => 1.0,
+            _ => return None,
+        };
+        seconds += number.parse::<f64>().ok()? * scale;
+    }
+    let start = line.start + (value.as_ptr() as usize - line.text.as_ptr() as usize) + lead;
+    Some(HeaderField { value_range: start..start + trimmed.len(), value: seconds })
 }
 
 impl Mandrel {
@@ -124,6 +192,7 @@ struct Reader {
     volume_used: Option<HeaderField>,
     extent: [Option<HeaderField>; 6],
     last_layer: Option<i64>,
+    layers: usize,
     raft: bool,
     want_first_z: bool,
     first_layer_z: Option<f64>,
@@ -133,6 +202,14 @@ struct Reader {
     retraction: Option<Retraction>,
     outer_wall: bool,
     outer_walls: Vec<[DVec3; 2]>,
+    prusa: bool,
+    in_prusa_config: bool,
+    prusa_settings: HashMap<String, String>,
+    prusa_stats: PrusaStats,
+    external_perimeter_width: Option<f64>,
+    /// Where a run of `M107` lines began, if the last code was one: PrusaSlicer turns the fan off
+    /// just before its end code, and the pattern goes before that.
+    fan_off_at: Option<usize>,
 }
 
 impl Reader {
@@ -143,33 +220,82 @@ impl Reader {
     fn line(&mut self, line: &Line, file: &[u8]) {
         if line.text.first() == Some(&b';') {
             self.comment(line, file);
-        } else if !line.code().is_empty() {
+        } else if !line.code().trim_ascii().is_empty() {
+            let fan_off = line.code().trim_ascii().eq_ignore_ascii_case(b"M107");
+            self.fan_off_at = if fan_off { self.fan_off_at.or(Some(line.start)) } else { None };
             self.code(line.code());
         }
     }
 
+    /// Where a layer ends, with the machine as it stands there.
+    fn layer_end_at(&mut self, offset: usize, eol: Vec<u8>, elapsed_s: f64) {
+        let state = *self.state();
+        self.layer_end = Some(LayerEnd { offset, eol, state, elapsed_s, retraction: self.retraction });
+    }
+
+    /// PrusaSlicer's markers: `None` if the line is none of them.
+    fn prusa_comment(&mut self, line: &Line, file: &[u8]) -> Option<()> {
+        let text = line.text;
+        if text.starts_with(b";LAYER_CHANGE") {
+            self.prusa = true;
+            self.last_layer = Some(self.layers as i64);
+            self.want_first_z = self.layers == 0;
+            self.layers += 1;
+            self.layer_end = None;
+        } else if let Some(z) = scan::meta(line, b"Z:").filter(|_| self.prusa) {
+            if self.want_first_z {
+                self.first_layer_z = scan::parse_f64(z);
+                self.want_first_z = false;
+            }
+        } else if text == b";TYPE:Custom" && self.prusa && self.last_layer.is_some() && self.layer_end.is_none() {
+            let at = self.fan_off_at.unwrap_or(line.start);
+            self.layer_end_at(at, line.ending(file).to_vec(), 0.0);
+        } else if let Some(value) = scan::meta(line, b" filament used [mm] =") {
+            self.prusa_stats.filament_mm = field(line, value);
+            if self.last_layer.is_some() && self.layer_end.is_none() {
+                self.layer_end_at(line.start, line.ending(file).to_vec(), 0.0);
+            }
+        } else if let Some(value) = scan::meta(line, b" filament used [cm3] =") {
+            self.prusa_stats.filament_cm3 = field(line, value);
+        } else if let Some(value) = scan::meta(line, b" estimated printing time (normal mode) =")
+            .or_else(|| scan::meta(line, b" estimated printing time (silent mode) ="))
+        {
+            self.prusa_stats.times.extend(duration_field(line, value));
+        } else if let Some(value) = scan::meta(line, b" external perimeters extrusion width =") {
+            self.external_perimeter_width = scan::parse_f64(value.trim_ascii().strip_suffix(b"mm").unwrap_or(value));
+        } else if text.starts_with(b"; prusaslicer_config = begin") {
+            self.in_prusa_config = true;
+        } else if text.starts_with(b"; prusaslicer_config = end") {
+            self.in_prusa_config = false;
+        } else if self.in_prusa_config {
+            let entry = String::from_utf8_lossy(&text[1..]);
+            let (key, value) = entry.split_once(" = ")?;
+            self.prusa_settings.insert(key.trim().to_string(), value.trim().to_string());
+        } else {
+            return None;
+        }
+        Some(())
+    }
+
     fn comment(&mut self, line: &Line, file: &[u8]) {
         let in_header = self.last_layer.is_none();
+        if self.prusa_comment(line, file).is_some() {
+            return;
+        }
         if let Some(value) = scan::meta(line, b"LAYER:") {
             if let Some(n) = std::str::from_utf8(value).ok().and_then(|v| v.trim().parse::<i64>().ok()) {
                 self.last_layer = Some(n);
+                self.layers += 1;
                 self.raft |= n < 0;
                 self.want_first_z = n == 0;
                 self.layer_end = None;
             }
         } else if let Some(value) = scan::meta(line, b"TYPE:") {
-            self.outer_wall = value == b"WALL-OUTER";
+            self.outer_wall = OUTER_WALLS.contains(&value.trim_ascii());
         } else if let Some(value) = scan::meta(line, b"TIME_ELAPSED:") {
             if self.last_layer.is_some() && self.layer_end.is_none() {
                 let elapsed = scan::parse_f64(value).unwrap_or(0.0);
-                let state = *self.state();
-                self.layer_end = Some(LayerEnd {
-                    offset: line.end,
-                    eol: line.ending(file).to_vec(),
-                    state,
-                    elapsed_s: elapsed,
-                    retraction: self.retraction,
-                });
+                self.layer_end_at(line.end, line.ending(file).to_vec(), elapsed);
             }
         } else if let Some(value) = scan::meta(line, b"SETTING_3 ") {
             self.settings_text.push_str(&String::from_utf8_lossy(value));
@@ -221,20 +347,35 @@ impl Reader {
 
     fn finish(self) -> Result<Mandrel, GcodeError> {
         let last_layer = self.last_layer.ok_or(GcodeError::NoLayers)?;
-        let LayerEnd { offset: insertion, eol, state, elapsed_s, retraction } =
-            self.layer_end.ok_or(GcodeError::NoLayerEnd(last_layer))?;
-        let volumetric = self.flavor == "UltiGCode" || self.flavor.contains("Volumetric");
+        let missing_end = if self.prusa { GcodeError::NoPrusaLayerEnd } else { GcodeError::NoLayerEnd(last_layer) };
+        let LayerEnd { offset: insertion, eol, mut state, elapsed_s, retraction } =
+            self.layer_end.ok_or(missing_end)?;
+        let (dialect, flavor, settings) = if self.prusa {
+            let flavor = self.prusa_settings.get("gcode_flavor").cloned().unwrap_or_default();
+            // PrusaSlicer travels with G1, so no G0 has shown its travel speed.
+            if let Some(speed) = self.prusa_settings.get("travel_speed").and_then(|v| v.parse::<f64>().ok()) {
+                state.travel_feed = speed * 60.0;
+            }
+            (Dialect::PrusaSlicer, flavor, self.prusa_settings)
+        } else {
+            (Dialect::Cura, self.flavor, cura_settings::parse(&self.settings_text))
+        };
+        let volumetric = flavor == "UltiGCode"
+            || flavor.contains("Volumetric")
+            || settings.get("use_volumetric_e").is_some_and(|v| v == "1");
         Ok(Mandrel {
-            flavor: self.flavor,
+            dialect,
+            flavor,
             volumetric,
             layer_height: self.layer_height,
-            settings: cura_settings::parse(&self.settings_text),
+            settings,
             layer_count: self.layer_count,
             time: self.time,
             filament_used_m: self.filament_used_m,
             volume_used: self.volume_used,
             extent: self.extent,
             last_layer,
+            layers: self.layers,
             raft: self.raft,
             first_layer_z: self.first_layer_z,
             insertion,
@@ -243,13 +384,33 @@ impl Reader {
             elapsed_s,
             retraction,
             outer_walls: self.outer_walls,
+            prusa_stats: self.prusa_stats,
+            external_perimeter_width: self.external_perimeter_width,
         })
     }
 }
 
 impl Mandrel {
-    /// A literal `;SETTING_3` value, as a number.
+    /// A literal setting (Cura's `;SETTING_3`, PrusaSlicer's config block), as a number; of a
+    /// per-extruder list, the first.
     pub fn setting(&self, key: &str) -> Option<f64> {
-        self.settings.get(key)?.parse::<f64>().ok().filter(|v| v.is_finite())
+        self.settings.get(key)?.split(',').next()?.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+    }
+
+    pub fn defaults(&self) -> SlicerDefaults {
+        match self.dialect {
+            Dialect::Cura => SlicerDefaults {
+                layer_height: self.layer_height.or(self.setting("layer_height")),
+                line_width: self.setting("line_width"),
+                filament_diameter: self.setting("material_diameter"),
+                initial_layer_height: self.setting("layer_height_0"),
+            },
+            Dialect::PrusaSlicer => SlicerDefaults {
+                layer_height: self.setting("layer_height"),
+                line_width: self.external_perimeter_width,
+                filament_diameter: self.setting("filament_diameter"),
+                initial_layer_height: self.setting("first_layer_height"),
+            },
+        }
     }
 }

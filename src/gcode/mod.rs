@@ -9,4 +9,4 @@ pub mod mandrel;
 pub mod placement;
 pub mod scan;
 
-pub use mandrel::{GcodeError, Mandrel};
+pub use mandrel::{Dialect, GcodeError, Mandrel};

@@ -120,10 +120,15 @@ pub fn moves(text: &str) -> Vec<Move> {
     out
 }
 
-/// The lines the tool inserted: from its `;CONFORMAL:` line, as many as the output gained.
+/// The lines the tool inserted: from the layer markers before its `;CONFORMAL:` line, as many as
+/// the output gained.
 pub fn block_lines(input: &str, output: &str) -> std::ops::Range<usize> {
     let out_lines: Vec<&str> = output.lines().collect();
-    let start = out_lines.iter().position(|l| l.starts_with(";CONFORMAL:")).expect("a conformal block");
+    let mut start = out_lines.iter().position(|l| l.starts_with(";CONFORMAL:")).expect("a conformal block");
+    let markers = [";LAYER:", ";TYPE:", ";LAYER_CHANGE", ";Z:", ";HEIGHT:"];
+    while markers.iter().any(|m| out_lines[start - 1].starts_with(m)) {
+        start -= 1;
+    }
     start..start + out_lines.len() - input.lines().count()
 }
 

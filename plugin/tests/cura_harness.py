@@ -1,0 +1,143 @@
+"""Runs ConformalPattern inside Cura's own post-processing machinery, without a GUI.
+
+Debian's `cura` and `python3-uranium`, run by /usr/bin/python3. PostProcessingPlugin and its
+scripts package are registered as bare packages, so its PyQt `__init__` does not run; the
+Application is a small stand-in that answers the global stack's settings from a dict, holds a real
+Uranium scene, and records the messages shown.
+"""
+
+import importlib.util
+import os
+import sys
+import types
+
+CURA_PLUGIN = "/usr/lib/cura/plugins/PostProcessingPlugin"
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+
+import cura.CuraApplication  # noqa: F401  (first, or some scripts meet an import cycle)
+import UM.Application
+from UM.Scene.SceneNode import SceneNode
+from UM.Settings.ContainerRegistry import ContainerRegistry
+from UM.Settings import ContainerStack, InstanceContainer
+from UM.VersionUpgradeManager import VersionUpgradeManager
+
+for name, path in (("PostProcessingPlugin", CURA_PLUGIN), ("PostProcessingPlugin.scripts", CURA_PLUGIN + "/scripts")):
+    package = types.ModuleType(name)
+    package.__path__ = [path]
+    sys.modules[name] = package
+
+
+class Stack:
+    def __init__(self, values):
+        self.values = values
+
+    def getProperty(self, key, prop):
+        return self.values.get(key) if prop == "value" else None
+
+
+class Signal:
+    def __init__(self):
+        self.emitted = []
+
+    def emit(self, *args):
+        self.emitted.append(args)
+
+
+class Scene:
+    def __init__(self):
+        self.root = SceneNode()
+
+    def getRoot(self):
+        return self.root
+
+
+class Controller:
+    def __init__(self, scene):
+        self.scene = scene
+
+    def getScene(self):
+        return self.scene
+
+
+class App:
+    """What the script and Uranium ask of Cura's application."""
+
+    def __init__(self, values):
+        self.stack = Stack(values)
+        self.scene = Scene()
+        self.showMessageSignal = Signal()
+
+    def callLater(self, f, *args, **kwargs):
+        f(*args, **kwargs)
+
+    def getGlobalContainerStack(self):
+        return self.stack
+
+    def getController(self):
+        return Controller(self.scene)
+
+    def messages(self):
+        return [args[0].getText() for args in self.showMessageSignal.emitted]
+
+
+# An Ender-3 profile, as Cura's global stack would answer.
+ENDER3 = {
+    "machine_width": 235.0, "machine_depth": 235.0, "machine_center_is_zero": False,
+    "line_width": 0.4, "material_diameter": 1.75, "layer_height_0": 0.2, "adhesion_type": "skirt",
+}
+
+_registry = None
+
+
+def application(values=None):
+    """A fresh stand-in application (and, once, Uranium's registries)."""
+    global _registry
+    app = App(dict(ENDER3, **(values or {})))
+    UM.Application.Application._Application__instance = app
+    if _registry is None:
+        _registry = ContainerRegistry(app)
+        VersionUpgradeManager(app)
+        InstanceContainer.setContainerRegistry(_registry)
+        ContainerStack.setContainerRegistry(_registry)
+    return app
+
+
+def load(module_name, path):
+    spec = importlib.util.spec_from_file_location("PostProcessingPlugin.scripts." + module_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def script(settings, cls="ConformalPattern", path=None):
+    """An initialised script with `settings` set as a user would in the dialog."""
+    module = load(cls, path or os.path.join(REPO, "plugin", cls + ".py"))
+    instance = getattr(module, cls)()
+    instance.initialize()
+    for key, value in settings.items():
+        instance._instance.setProperty(key, "value", str(value))
+    return instance
+
+
+def cura_list(text):
+    """A CuraEngine file in the list shape Cura gives scripts: header, start code up to
+    `;LAYER_COUNT:`, one element per `;LAYER:n` … `;TIME_ELAPSED:`, the final retraction, the end code."""
+    lines = text.splitlines(keepends=True)
+    start = next(i for i, l in enumerate(lines) if l.startswith(";Generated with Cura_SteamEngine"))
+    first = next(i for i, l in enumerate(lines) if l.startswith(";LAYER:"))
+    data = ["".join(lines[:start]), "".join(lines[start:first])]
+    at = first
+    while at < len(lines) and lines[at].startswith(";LAYER:"):
+        end = next(i for i in range(at, len(lines)) if lines[i].startswith(";TIME_ELAPSED:"))
+        data.append("".join(lines[at:end + 1]))
+        at = end + 1
+    data.append(lines[at])
+    data.append("".join(lines[at + 1:]))
+    assert "".join(data) == text
+    return data
+
+
+def binary():
+    return os.environ.get("CONFORMAL_BIN") or os.path.join(REPO, "target", "debug", "conformal")

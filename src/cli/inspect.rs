@@ -1,0 +1,90 @@
+//! `conformal inspect`: what the filter would do with these arguments, computed the same way and
+//! said in words, with nothing written but the optional report.
+
+use super::args::FilterArgs;
+use super::filter::prepare;
+use super::inputs::display;
+use super::output::write_output;
+use conformal::Error;
+use std::fmt::Write as _;
+
+pub fn run(args: &FilterArgs) -> Result<(), Error> {
+    if args.in_place || args.projection.output.is_some() {
+        return Err(Error::Usage("inspect writes no G-code: it takes neither --in-place nor --output".into()));
+    }
+    let job = prepare(args)?;
+    let (r, m, s) = (&job.report, &job.mandrel, &job.settings);
+    let mut out = String::new();
+    let mut say = |label: &str, text: String| {
+        let _ = writeln!(out, "{label:<10} {text}");
+    };
+    let mandrel = r.mandrel.as_ref().expect("the filter reports the mandrel");
+    say(
+        "G-code",
+        format!(
+            "{}: {:?} conventions, flavor {}, {} extrusion{}, {} layers{}",
+            display(args.input.as_deref()),
+            m.dialect,
+            if m.flavor.is_empty() { "unstated" } else { &m.flavor },
+            mandrel.extrusion,
+            if m.volumetric { " (volumetric, mm³)" } else { "" },
+            mandrel.layers,
+            if m.raft { " on a raft" } else { "" }
+        ),
+    );
+    say(
+        "insertion",
+        format!("before line {} (byte {}): the end of the last layer", mandrel.insertion_line, mandrel.insertion_byte),
+    );
+    say(
+        "mesh",
+        format!(
+            "{}: {} triangles ({} degenerate left out)",
+            args.projection.mesh.display(),
+            r.triangles,
+            r.degenerate_triangles
+        ),
+    );
+    let [x, y, z] = r.offset;
+    say("placement", format!("offset {x:.3},{y:.3},{z:.3} ({})", r.offset_source));
+    match (r.fit_misfit, r.fit_samples, r.fit_residual_mm) {
+        (Some(misfit), Some(samples), Some(residual)) => {
+            say("fit", format!("{misfit} of {samples} outer-wall points off the mesh; RMS residual {residual:.3} mm"))
+        }
+        _ => say("fit", "not checked: the G-code has no outer walls".into()),
+    }
+    say(
+        "print",
+        format!(
+            "layer height {} mm, line width {} mm, filament {} mm, {} mm/s, travels at Z {:.3}",
+            s.layer_height, s.line_width, s.filament_diameter, s.speed_mm_s, s.travel_z
+        ),
+    );
+    if r.patterns.is_empty() {
+        say("pattern", "none given (--pattern SPEC to see its projection)".into());
+    }
+    for spec in &r.patterns {
+        say("pattern", spec.clone());
+    }
+    if !r.patterns.is_empty() {
+        say("points", format!("{} cast, {} missed the mesh, {} paths printed", r.points, r.missed, r.paths));
+    }
+    if let (Some(layers), Some(extrusions), Some(filament), Some(time)) =
+        (r.layers, r.extrusions, r.filament_mm, r.print_time_s)
+    {
+        say("layers", format!("{layers} new, {extrusions} extrusions, {filament:.1} mm of filament, {time:.0} s"));
+    }
+    if let (Some(t), Some(n), false) = (r.travel, r.naive_travel, r.patterns.is_empty()) {
+        say(
+            "travel",
+            format!(
+                "{:.1} mm and {} retractions ({:.1} mm and {} in the patterns' own order)",
+                t.length_mm, t.retractions, n.length_mm, n.retractions
+            ),
+        );
+    }
+    if let Some(path) = &args.projection.report {
+        write_output(Some(path), |w| w.write_all(r.to_json().as_bytes()))?;
+    }
+    write_output(None, |w| w.write_all(out.as_bytes()))
+}
