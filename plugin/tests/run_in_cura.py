@@ -8,8 +8,10 @@ import cura_harness
 
 gcode, stl, pattern, layers, out = sys.argv[1:6]
 cura_harness.application()
-data = cura_harness.cura_list(open(gcode).read())
+with open(gcode) as f:
+    data = cura_harness.cura_list(f.read())
 result = cura_harness.script({"binary": cura_harness.binary(), "mesh": stl, "pattern": pattern, "layers": layers}).execute(data)
-open(out, "w").write("".join(result))
+with open(out, "w") as f:
+    f.write("".join(result))
 for element in result:
     print(element.splitlines()[0] if element else "")

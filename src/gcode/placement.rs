@@ -14,8 +14,8 @@ use serde::Serialize;
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum PlacementError {
     #[error(
-        "the G-code has no outer-wall moves (`;TYPE:WALL-OUTER`) to find the mesh's placement \
-         from; give it with --offset DX,DY,DZ"
+        "the G-code has no outer-wall moves (`;TYPE:WALL-OUTER`, or PrusaSlicer's `External perimeter`) \
+         to find the mesh's placement from; give it with --offset DX,DY,DZ"
     )]
     NoWalls,
     #[error(

@@ -147,28 +147,38 @@ pub const CURA_DEFAULTS: Expect =
     Expect { offset: [117.5, 117.5, 0.0], layer_height: 0.2, line_width: 0.4, filament_diameter: 1.75, layers: 1 };
 
 /// Every property of must-show 1, checked on the bytes the tool wrote.
+/// PrusaSlicer's statistics lines that the tool rewrites (README: "Lines the tool rewrites").
+pub const PRUSA_REWRITTEN: [&str; 3] =
+    ["; filament used [mm] =", "; filament used [cm3] =", "; estimated printing time"];
+
 pub fn check_combined(input: &str, output: &str, oracle: &Oracle, expect: &Expect) {
     let block = block_lines(input, output);
     let in_lines: Vec<&str> = input.lines().collect();
     let out_lines: Vec<&str> = output.lines().collect();
+    let prusa = input.contains("\n;LAYER_CHANGE");
+    let (rewritten, marker): (&[&str], &str) =
+        if prusa { (&PRUSA_REWRITTEN, ";LAYER_CHANGE") } else { (&REWRITTEN, ";LAYER:") };
 
     // The mandrel's lines are unchanged, but for the listed header rewrites.
     let outside = (0..block.start).chain(block.end..out_lines.len());
     for (i, o) in outside.enumerate() {
         let (a, b) = (in_lines[i], out_lines[o]);
         if a != b {
-            assert!(REWRITTEN.iter().any(|p| a.starts_with(p)), "mandrel line {} changed: {a:?} -> {b:?}", i + 1);
+            assert!(rewritten.iter().any(|p| a.starts_with(p)), "mandrel line {} changed: {a:?} -> {b:?}", i + 1);
         }
     }
-    let count =
-        |text: &[&str]| -> i64 { text.iter().find_map(|l| l.strip_prefix(";LAYER_COUNT:")).unwrap().parse().unwrap() };
-    assert_eq!(count(&out_lines), count(&in_lines) + expect.layers as i64);
-    let new_layers = out_lines[block.clone()].iter().filter(|l| l.starts_with(";LAYER:")).count();
+    if !prusa {
+        let count = |text: &[&str]| -> i64 {
+            text.iter().find_map(|l| l.strip_prefix(";LAYER_COUNT:")).unwrap().parse().unwrap()
+        };
+        assert_eq!(count(&out_lines), count(&in_lines) + expect.layers as i64);
+    }
+    let new_layers = out_lines[block.clone()].iter().filter(|l| l.starts_with(marker)).count();
     assert_eq!(new_layers, expect.layers);
 
     let all = moves(output);
     let in_block: Vec<&Move> = all.iter().filter(|m| block.contains(&m.line)).collect();
-    let layer_of = |line: usize| out_lines[block.start..=line].iter().filter(|l| l.starts_with(";LAYER:")).count();
+    let layer_of = |line: usize| out_lines[block.start..=line].iter().filter(|l| l.starts_with(marker)).count();
     let filament_per_mm3 = 1.0 / (PI * (expect.filament_diameter / 2.0).powi(2));
     let ratio = expect.line_width * expect.layer_height * filament_per_mm3;
     let [ox, oy, oz] = expect.offset;
@@ -210,11 +220,17 @@ pub fn check_combined(input: &str, output: &str, oracle: &Oracle, expect: &Expec
         assert!(last.is_none_or(|i| block_text[i] == "G11"), "the block leaves the filament retracted");
         return;
     }
-    let first_after = block.end;
-    let final_in = moves(input).into_iter().find(|m| m.line == block.start && m.de != 0.0);
-    let final_out = all.iter().find(|m| m.line == first_after && m.de != 0.0);
-    let (a, b) = (final_in.expect("Cura's final retraction"), final_out.expect("it is still there"));
-    assert!(a.de < 0.0 && (a.de - b.de).abs() < 1e-9, "final retraction {} became {}", a.de, b.de);
+    // The first extruder move after the block (Cura's final retraction) does what it did before.
+    let shift = block.end - block.start;
+    let final_in = moves(input).into_iter().find(|m| m.line >= block.start && m.de != 0.0);
+    match final_in {
+        Some(a) => {
+            let b = all.iter().find(|m| m.line == a.line + shift).expect("it is still there");
+            assert!((a.de - b.de).abs() < 1e-9, "the first E move after the block, {}, became {}", a.de, b.de);
+            assert!(prusa || a.de < 0.0, "Cura's final retraction");
+        }
+        None => assert!(prusa, "Cura's file ends with a retraction"),
+    }
 }
 
 pub fn run_filter(args: &[&str], gcode: &str) -> String {
