@@ -231,3 +231,27 @@ fn several_patterns_print_in_the_given_order_in_the_same_layers() {
     assert!(firsts[0][0] < 115.0 && firsts[0][1] < 115.0, "{:?}", firsts[0]);
     assert!(firsts[1][0] > 120.0 && firsts[1][1] > 120.0, "{:?}", firsts[1]);
 }
+
+#[test]
+fn the_report_and_verbose_line_split_the_time_into_stages() {
+    let stl = repo(SADDLE_STL);
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("r.json");
+    let out = conformal()
+        .args(["-v", "--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4", "--report"])
+        .arg(&report)
+        .arg(repo(SADDLE_GCODE))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let line = String::from_utf8(out.stderr).unwrap();
+    let stages = ["read G-code", "read mesh", "build index", "place", "project", "emit", "write", "total"];
+    assert!(stages.iter().all(|s| line.contains(&format!("{s} "))) && line.lines().count() == 1, "{line}");
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let t = &r["timings"];
+    let keys = ["read_gcode_s", "read_mesh_s", "build_index_s", "place_s", "project_s", "emit_s", "write_s"];
+    let sum: f64 = keys.iter().map(|k| t[k].as_f64().unwrap()).sum();
+    let total = t["total_s"].as_f64().unwrap();
+    assert!(keys.iter().all(|k| t[k].as_f64().unwrap() > 0.0), "{t}");
+    assert!(sum <= total && sum > 0.9 * total, "the stages account for the run: {sum} of {total}");
+}

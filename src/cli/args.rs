@@ -79,6 +79,9 @@ pub struct FilterArgs {
     /// Defaults come from their SLIC3R_* variables before the file's own.
     #[arg(long)]
     pub in_place: bool,
+    /// Print where the time went, stage by stage, on stderr.
+    #[arg(short, long)]
+    pub verbose: bool,
     #[command(flatten)]
     pub projection: Projection,
     /// How many conformal layers to print.

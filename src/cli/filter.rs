@@ -4,7 +4,7 @@ use super::args::FilterArgs;
 use super::cast::Caster;
 use super::inputs::{display, parse_patterns, read_bytes, read_mesh};
 use super::output::write_output;
-use super::report::{MandrelReport, Report};
+use super::report::{MandrelReport, Report, Timings};
 use super::slic3r_env;
 use conformal::Error;
 use conformal::gcode::Mandrel;
@@ -48,12 +48,19 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     if args.projection.pattern.is_empty() {
         return Err(Error::Usage("give at least one --pattern SPEC (`conformal patterns` lists them)".into()));
     }
-    let job = prepare(args)?;
-    let combined = job.combined.expect("patterns were given");
+    let started = Instant::now();
+    let mut job = prepare(args)?;
+    let combined = job.combined.as_ref().expect("patterns were given");
+    let t = &mut job.report.timings;
+    Timings::time(&mut t.write_s, || write_output(target, |w| combined.write_to(&job.file, w)))?;
+    t.total_s = started.elapsed().as_secs_f64();
+    if args.verbose {
+        eprintln!("{}", t.line());
+    }
     if let Some(path) = &args.projection.report {
         write_output(Some(path), |w| w.write_all(job.report.to_json().as_bytes()))?;
     }
-    write_output(target, |w| combined.write_to(&job.file, w))
+    Ok(())
 }
 
 /// Reads, places, projects, orders and assembles; writes nothing.
@@ -66,10 +73,13 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
     let gcode_name = display(input);
     let mesh_name = p.mesh.display().to_string();
 
-    let file = read_bytes(input)?;
-    let mandrel = Mandrel::read(&file).map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
-    let mesh = read_mesh(&p.mesh)?;
-    let read_s = started.elapsed().as_secs_f64();
+    let mut t = Timings::default();
+    let (file, mandrel) = Timings::time(&mut t.read_gcode_s, || -> Result<_, Error> {
+        let file = read_bytes(input)?;
+        let mandrel = Mandrel::read(&file).map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
+        Ok((file, mandrel))
+    })?;
+    let mesh = Timings::time(&mut t.read_mesh_s, || read_mesh(&p.mesh))?;
 
     // Flags, then PrusaSlicer's environment for its post-processing scripts, then the file.
     let (file_says, env) = (mandrel.defaults(), slic3r_env::defaults());
@@ -92,9 +102,7 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
         .or(file_says.initial_layer_height)
         .unwrap_or(layer_height);
 
-    let clock = Instant::now();
-    let index = PlanarIndex::build(&mesh, frame);
-    let index_build_s = clock.elapsed().as_secs_f64();
+    let index = Timings::time(&mut t.build_index_s, || PlanarIndex::build(&mesh, frame));
     let bounds = mesh.bounds().expect("a read mesh has triangles");
 
     let placement_error =
@@ -105,6 +113,7 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
         mandrel: Some(MandrelReport::of(&mandrel, &file)),
         ..Report::default()
     };
+    let clock = Instant::now();
     let offset = match args.offset {
         Some(offset) => {
             report.offset_source = "given";
@@ -129,6 +138,7 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
             offset
         }
     };
+    t.place_s = clock.elapsed().as_secs_f64();
     report.offset = offset.to_array();
 
     // Patterns are drawn in bed coordinates; the index works in the mesh's.
@@ -152,7 +162,6 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
         sources.push(caster.cast(&chosen, source.turn_deg, &mut report)?);
     }
     report.patterns = patterns.iter().map(|p| p.spec().to_string()).collect();
-    report.project_s = clock.elapsed().as_secs_f64();
     let positions: f64 = plan
         .courses
         .iter()
@@ -168,7 +177,9 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
         )));
     }
 
-    let stack = stack_layers(&sources, &plan.courses, &frame, offset, layer_height, mandrel.state.position, args.order);
+    let start = mandrel.state.position;
+    let stack = stack_layers(&sources, &plan.courses, &frame, offset, layer_height, start, args.order);
+    t.project_s = clock.elapsed().as_secs_f64();
     report.paths = stack.layers.iter().map(|l| l.paths.len()).sum();
     report.travel = Some(stack.travel);
     report.naive_travel = Some(stack.naive_travel);
@@ -186,7 +197,7 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
         let specs: Vec<&str> = patterns.iter().map(|p| p.spec()).collect();
         let note =
             format!("{} layer(s) of {}, layer strategy {}", layers.len(), specs.join(" + "), args.layer_strategy);
-        combine(&mandrel, &layers, &settings, &note)
+        Timings::time(&mut t.emit_s, || combine(&mandrel, &layers, &settings, &note))
     });
     if let Some(combined) = &combined {
         report.layers = Some(combined.layers);
@@ -194,9 +205,8 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
         report.filament_mm = Some(combined.filament_mm);
         report.print_time_s = Some(combined.seconds);
     }
-    report.read_s = read_s;
-    report.index_build_s = index_build_s;
-    report.total_s = started.elapsed().as_secs_f64();
+    t.total_s = started.elapsed().as_secs_f64();
+    report.timings = t;
     Ok(Job { file, mandrel, settings, combined, report })
 }
 

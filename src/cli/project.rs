@@ -4,7 +4,7 @@ use super::args::ProjectArgs;
 use super::cast::Caster;
 use super::inputs::{parse_patterns, read_mesh};
 use super::output::write_output;
-use super::report::Report;
+use super::report::{Report, Timings};
 use conformal::Error;
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::Footprint;
@@ -17,11 +17,9 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
     let p = &args.projection;
     let patterns = parse_patterns(&p.pattern)?;
     let frame = Frame::new(p.direction)?;
-    let mesh = read_mesh(&p.mesh)?;
-    let read_s = started.elapsed().as_secs_f64();
-    let clock = Instant::now();
-    let index = PlanarIndex::build(&mesh, frame);
-    let index_build_s = clock.elapsed().as_secs_f64();
+    let mut t = Timings::default();
+    let mesh = Timings::time(&mut t.read_mesh_s, || read_mesh(&p.mesh))?;
+    let index = Timings::time(&mut t.build_index_s, || PlanarIndex::build(&mesh, frame));
     let (min, max) = index.footprint();
     let footprint = Footprint { min, max };
     let clock = Instant::now();
@@ -40,13 +38,13 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
         }
         report.patterns.push(pattern.spec().to_string());
     }
-    report.project_s = clock.elapsed().as_secs_f64();
-    report.read_s = read_s;
-    report.index_build_s = index_build_s;
+    t.project_s = clock.elapsed().as_secs_f64();
     report.offset_source = "none";
-    report.total_s = started.elapsed().as_secs_f64();
+    Timings::time(&mut t.write_s, || write_output(p.output.as_deref(), |w| w.write_all(csv.as_bytes())))?;
+    t.total_s = started.elapsed().as_secs_f64();
+    report.timings = t;
     if let Some(path) = &p.report {
         write_output(Some(path), |w| w.write_all(report.to_json().as_bytes()))?;
     }
-    write_output(p.output.as_deref(), |w| w.write_all(csv.as_bytes()))
+    Ok(())
 }

@@ -35,10 +35,48 @@ pub struct Report {
     pub fit_residual_mm: Option<f64>,
     pub fit_samples: Option<usize>,
     pub fit_misfit: Option<usize>,
-    pub read_s: f64,
-    pub index_build_s: f64,
+    pub timings: Timings,
+}
+
+/// Where the run's time went, stage by stage, in seconds.
+#[derive(Debug, Default, Clone, Copy, Serialize)]
+pub struct Timings {
+    pub read_gcode_s: f64,
+    pub read_mesh_s: f64,
+    pub build_index_s: f64,
+    /// Finding where the mesh sits on the bed and checking it against the outer walls.
+    pub place_s: f64,
+    /// Placing, subdividing, casting, ordering and stacking the patterns.
     pub project_s: f64,
+    /// Writing the new layers' G-code and the header changes, in memory.
+    pub emit_s: f64,
+    pub write_s: f64,
     pub total_s: f64,
+}
+
+impl Timings {
+    /// Runs `stage`, adding its time to `slot`.
+    pub fn time<T>(slot: &mut f64, stage: impl FnOnce() -> T) -> T {
+        let clock = std::time::Instant::now();
+        let value = stage();
+        *slot += clock.elapsed().as_secs_f64();
+        value
+    }
+
+    /// The `-v` line.
+    pub fn line(&self) -> String {
+        format!(
+            "conformal: read G-code {:.3} s, read mesh {:.3} s, build index {:.3} s, place {:.3} s, project {:.3} s, emit {:.3} s, write {:.3} s, total {:.3} s",
+            self.read_gcode_s,
+            self.read_mesh_s,
+            self.build_index_s,
+            self.place_s,
+            self.project_s,
+            self.emit_s,
+            self.write_s,
+            self.total_s
+        )
+    }
 }
 
 impl Report {
