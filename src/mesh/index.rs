@@ -29,12 +29,22 @@ pub struct Hit {
 pub struct PlanarIndex<'m> {
     mesh: &'m Mesh,
     frame: Frame,
-    /// Each triangle's corners in the plane.
-    flat: Vec<[DVec2; 3]>,
-    /// The sign of each projected triangle's area; 0 for facets seen edge-on, which rays never
-    /// enter (their edges belong to neighbours too) but which still count for distance queries.
-    winding: Vec<i8>,
+    /// What a point query reads of each triangle, in one cache line.
+    flat: Vec<Flat>,
     grid: Grid,
+}
+
+/// A triangle as the plane sees it.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Flat {
+    corners: [DVec2; 3],
+    /// The least depth of its corners: a cell's triangles are sorted by it, so a query stops at
+    /// the first one that lies wholly behind a hit already found.
+    min_depth: f64,
+    /// The sign of the projected area; 0 for facets seen edge-on, which rays never enter (their
+    /// edges belong to neighbours too) but which still count for distance queries.
+    winding: f64,
 }
 
 struct Grid {
@@ -43,7 +53,7 @@ struct Grid {
     cell: f64,
     nx: usize,
     ny: usize,
-    /// Cell c holds `ids[starts[c]..starts[c + 1]]`.
+    /// Cell c holds `ids[starts[c]..starts[c + 1]]`, least deep first.
     starts: Vec<u32>,
     ids: Vec<u32>,
 }
@@ -54,22 +64,19 @@ fn coord(p: DVec2) -> Coord<f64> {
 
 impl<'m> PlanarIndex<'m> {
     pub fn build(mesh: &'m Mesh, frame: Frame) -> Self {
-        let flat: Vec<[DVec2; 3]> = mesh.triangles.iter().map(|t| t.corners().map(|p| frame.to_plane(p))).collect();
-        let winding = flat
+        let flat: Vec<Flat> = mesh
+            .triangles
             .iter()
-            .map(|[a, b, c]| {
-                let area = orient2d(coord(*a), coord(*b), coord(*c));
-                if area > 0.0 {
-                    1
-                } else if area < 0.0 {
-                    -1
-                } else {
-                    0
-                }
+            .map(|t| {
+                let points = t.corners();
+                let corners = points.map(|p| frame.to_plane(p));
+                let area = orient2d(coord(corners[0]), coord(corners[1]), coord(corners[2]));
+                let min_depth = points.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
+                Flat { corners, min_depth, winding: if area == 0.0 { 0.0 } else { area.signum() } }
             })
             .collect();
         let grid = Grid::build(&flat);
-        Self { mesh, frame, flat, winding, grid }
+        Self { mesh, frame, flat, grid }
     }
 
     /// The box around the projected mesh: its outline as seen along the rays.
@@ -81,7 +88,11 @@ impl<'m> PlanarIndex<'m> {
     pub fn first_hit(&self, q: DVec2) -> Option<Hit> {
         let mut best: Option<(f64, u32, DVec3)> = None;
         for &id in self.grid.cell_at(q)? {
-            let Some(point) = self.point_on(id as usize, q) else { continue };
+            let flat = &self.flat[id as usize];
+            if best.is_some_and(|(d, _, _)| flat.min_depth > d) {
+                break;
+            }
+            let Some(point) = self.point_on(id as usize, flat, q) else { continue };
             let depth = self.frame.depth(point);
             if best.is_none_or(|(d, i, _)| depth < d || (depth == d && id < i)) {
                 best = Some((depth, id, point));
@@ -97,16 +108,23 @@ impl<'m> PlanarIndex<'m> {
     }
 
     /// The point of triangle `id` on the ray through `q`, if the closed projected triangle holds `q`.
-    fn point_on(&self, id: usize, q: DVec2) -> Option<DVec3> {
-        let s = self.winding[id] as f64;
-        if s == 0.0 {
+    fn point_on(&self, id: usize, flat: &Flat, q: DVec2) -> Option<DVec3> {
+        let s = flat.winding;
+        let [a, b, c] = flat.corners;
+        // The box first: most candidates fail it, for a few comparisons.
+        if s == 0.0 || q.cmplt(a.min(b).min(c)).any() || q.cmpgt(a.max(b).max(c)).any() {
             return None;
         }
-        let [a, b, c] = self.flat[id];
         let wa = s * orient2d(coord(b), coord(c), coord(q));
+        if wa < 0.0 {
+            return None;
+        }
         let wb = s * orient2d(coord(c), coord(a), coord(q));
+        if wb < 0.0 {
+            return None;
+        }
         let wc = s * orient2d(coord(a), coord(b), coord(q));
-        if wa < 0.0 || wb < 0.0 || wc < 0.0 {
+        if wc < 0.0 {
             return None;
         }
         let [pa, pb, pc] = self.mesh.triangles[id].corners();
@@ -131,41 +149,51 @@ impl<'m> PlanarIndex<'m> {
 }
 
 impl Grid {
-    fn build(flat: &[[DVec2; 3]]) -> Self {
+    fn build(flat: &[Flat]) -> Self {
         let mut lo = DVec2::splat(f64::INFINITY);
         let mut hi = DVec2::splat(f64::NEG_INFINITY);
-        for p in flat.iter().flatten() {
-            lo = lo.min(*p);
-            hi = hi.max(*p);
+        for p in flat.iter().flat_map(|f| f.corners) {
+            lo = lo.min(p);
+            hi = hi.max(p);
         }
         let extent = (hi - lo).max(DVec2::splat(1e-9));
         // About one triangle per cell: each point query then tests a handful of triangles.
-        let cell = (extent.x * extent.y / flat.len().max(1) as f64).sqrt().max(extent.max_element() / 4096.0);
-        let nx = ((extent.x / cell).ceil() as usize).clamp(1, 4096);
-        let ny = ((extent.y / cell).ceil() as usize).clamp(1, 4096);
+        let cell = (extent.x * extent.y / flat.len().max(1) as f64).sqrt().max(extent.max_element() / 8192.0);
+        let nx = ((extent.x / cell).ceil() as usize).clamp(1, 8192);
+        let ny = ((extent.y / cell).ceil() as usize).clamp(1, 8192);
         let mut grid = Grid { origin: lo, far: hi, cell, nx, ny, starts: vec![0; nx * ny + 1], ids: Vec::new() };
-        let ranges: Vec<_> = flat.iter().map(|t| grid.span(tri_min(t), tri_max(t))).collect();
-        for (x, y) in &ranges {
-            for cy in y.clone() {
-                for cx in x.clone() {
-                    grid.starts[cy * nx + cx + 1] += 1;
-                }
-            }
-        }
-        for c in 1..grid.starts.len() {
-            grid.starts[c] += grid.starts[c - 1];
-        }
-        let mut fill = grid.starts.clone();
-        grid.ids = vec![0; *grid.starts.last().unwrap() as usize];
-        for (id, (x, y)) in ranges.into_iter().enumerate() {
+        let span = |f: &Flat| grid.span(tri_min(&f.corners), tri_max(&f.corners));
+        let mut counts = vec![0u32; nx * ny + 1];
+        for f in flat {
+            let (x, y) = span(f);
             for cy in y {
-                for cx in x.clone() {
-                    let slot = &mut fill[cy * nx + cx];
-                    grid.ids[*slot as usize] = id as u32;
-                    *slot += 1;
+                for c in cy * nx + x.start()..=cy * nx + x.end() {
+                    counts[c + 1] += 1;
                 }
             }
         }
+        for c in 1..counts.len() {
+            counts[c] += counts[c - 1];
+        }
+        let mut fill = counts.clone();
+        let mut ids = vec![0u32; *counts.last().unwrap() as usize];
+        for (id, f) in flat.iter().enumerate() {
+            let (x, y) = span(f);
+            for cy in y {
+                for c in cy * nx + x.start()..=cy * nx + x.end() {
+                    ids[fill[c] as usize] = id as u32;
+                    fill[c] += 1;
+                }
+            }
+        }
+        for c in 0..nx * ny {
+            let cell = &mut ids[counts[c] as usize..counts[c + 1] as usize];
+            if cell.len() > 1 {
+                cell.sort_unstable_by(|a, b| flat[*a as usize].min_depth.total_cmp(&flat[*b as usize].min_depth).then(a.cmp(b)));
+            }
+        }
+        grid.starts = counts;
+        grid.ids = ids;
         grid
     }
 
@@ -194,10 +222,8 @@ impl Grid {
         if !self.contains(q) {
             return None;
         }
-        let (x, y) = self.span(q, q);
-        Some(self.cell(*x.start(), *y.start()))
+        Some(self.cell(self.axis(q.x, self.origin.x, self.nx), self.axis(q.y, self.origin.y, self.ny)))
     }
-
     /// Every id filed in the cells that the box `lo..hi` touches (an id may repeat).
     fn cells_in(&self, lo: DVec2, hi: DVec2) -> impl Iterator<Item = &u32> {
         let (x, y) = self.span(lo, hi);

@@ -1,0 +1,138 @@
+//! Inputs the benchmarks make for themselves: saddles of any size, Hilbert paths over them, a big
+//! G-code from a real slice, and the paper's brute-force projection as the baseline.
+#![allow(dead_code)]
+
+use conformal::mesh::{Mesh, Triangle};
+use glam::{DVec2, Vec3};
+
+/// The example mandrel's top: z = 10 + (x² − y²) / 56.25 over −15..15 (examples/saddle.stl).
+pub fn surface(x: f64, y: f64) -> f64 {
+    10.0 + (x * x - y * y) / 56.25
+}
+
+/// The saddle on an n × n grid with alternating diagonals; `closed` adds a bottom at z = 0 and
+/// walls, as the example's STL has (4n² + 8n triangles), else the top alone (2n²).
+pub fn saddle(n: usize, closed: bool) -> Mesh {
+    let at = |i: usize, j: usize, top: bool| {
+        let (x, y) = (-15.0 + 30.0 * i as f64 / n as f64, -15.0 + 30.0 * j as f64 / n as f64);
+        Vec3::new(x as f32, y as f32, if top { surface(x, y) as f32 } else { 0.0 })
+    };
+    let mut triangles = Vec::with_capacity(if closed { 4 * n * n + 8 * n } else { 2 * n * n });
+    let mut quad = |a: Vec3, b: Vec3, c: Vec3, d: Vec3, diagonal: bool| {
+        let pair = if diagonal { [[a, b, c], [a, c, d]] } else { [[a, b, d], [b, c, d]] };
+        triangles.extend(pair.map(Triangle));
+    };
+    for i in 0..n {
+        for j in 0..n {
+            let d = (i + j) % 2 == 0;
+            quad(at(i, j, true), at(i + 1, j, true), at(i + 1, j + 1, true), at(i, j + 1, true), d);
+            if closed {
+                quad(at(i, j, false), at(i, j + 1, false), at(i + 1, j + 1, false), at(i + 1, j, false), d);
+            }
+        }
+    }
+    if closed {
+        for k in 0..n {
+            let side = [((k, 0), (k + 1, 0)), ((n, k), (n, k + 1)), ((k + 1, n), (k, n)), ((0, k + 1), (0, k))];
+            for ((i0, j0), (i1, j1)) in side {
+                quad(at(i0, j0, false), at(i1, j1, false), at(i1, j1, true), at(i0, j0, true), true);
+            }
+        }
+    }
+    Mesh { triangles, degenerate_dropped: 0 }
+}
+
+/// The smallest n whose closed saddle has at least `triangles` triangles.
+pub fn closed_side_for(triangles: usize) -> usize {
+    (1..).find(|n| 4 * n * n + 8 * n >= triangles).unwrap()
+}
+
+pub fn binary_stl(mesh: &Mesh) -> Vec<u8> {
+    let mut bytes = vec![b' '; 80];
+    bytes.extend((mesh.triangles.len() as u32).to_le_bytes());
+    for t in &mesh.triangles {
+        bytes.extend([0u8; 12]);
+        for v in t.0 {
+            for c in v.to_array() {
+                bytes.extend(c.to_le_bytes());
+            }
+        }
+        bytes.extend([0u8; 2]);
+    }
+    bytes
+}
+
+/// A Hilbert curve of 4^order points spanning the saddle's middle 28 mm, in path order.
+pub fn hilbert_points(order: u32) -> Vec<DVec2> {
+    let pattern = conformal::pattern::Pattern::parse(&format!("hilbert:order={order},size=28,center=0,0")).unwrap();
+    let footprint = conformal::pattern::Footprint { min: DVec2::splat(-15.0), max: DVec2::splat(15.0) };
+    let frame = conformal::mesh::Frame::new(glam::DVec3::NEG_Z).unwrap();
+    pattern.paths(&footprint, &frame, 0.0).unwrap().remove(0)
+}
+
+/// The same points in a fixed pseudo-random order (no locality between neighbours).
+pub fn shuffled(points: &[DVec2]) -> Vec<DVec2> {
+    let mut out = points.to_vec();
+    let mut state = 0x9e3779b97f4a7c15u64;
+    for i in (1..out.len()).rev() {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        out.swap(i, (state % (i as u64 + 1)) as usize);
+    }
+    out
+}
+
+/// The paper's method: every point against every triangle; the highest hit along −Z.
+pub fn brute_force_z(mesh: &Mesh, q: DVec2) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    for t in &mesh.triangles {
+        let [a, b, c] = t.corners();
+        let (v0, v1, v2) = (b - a, c - a, glam::DVec3::new(q.x, q.y, 0.0) - a);
+        let d00 = v0.truncate().dot(v0.truncate());
+        let d01 = v0.truncate().dot(v1.truncate());
+        let d11 = v1.truncate().dot(v1.truncate());
+        let d20 = v2.truncate().dot(v0.truncate());
+        let d21 = v2.truncate().dot(v1.truncate());
+        let denom = d00 * d11 - d01 * d01;
+        if denom == 0.0 {
+            continue;
+        }
+        let v = (d11 * d20 - d01 * d21) / denom;
+        let w = (d00 * d21 - d01 * d20) / denom;
+        if v >= 0.0 && w >= 0.0 && v + w <= 1.0 {
+            let z = a.z + v * (b.z - a.z) + w * (c.z - a.z);
+            if best.is_none_or(|z0| z > z0) {
+                best = Some(z);
+            }
+        }
+    }
+    best
+}
+
+/// A Cura G-code of at least `bytes`, made from examples/saddle.gcode by repeating its layers
+/// (renumbered), so it still reads as one print of the saddle.
+pub fn big_gcode(bytes: usize) -> Vec<u8> {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/saddle.gcode")).unwrap();
+    let first = text.find("\n;LAYER:0\n").unwrap() + 1;
+    let end = text.rfind(";TIME_ELAPSED:").unwrap();
+    let end = end + text[end..].find('\n').unwrap() + 1;
+    let (head, layers, tail) = (&text[..first], &text[first..end], &text[end..]);
+    let per_copy = layers.matches("\n;LAYER:").count() + 1;
+    let copies = bytes.div_ceil(layers.len()).max(1);
+    let mut out = String::with_capacity(copies * layers.len() + head.len() + tail.len());
+    out.push_str(&head.replace(";LAYER_COUNT:70", &format!(";LAYER_COUNT:{}", copies * per_copy + 2)));
+    for copy in 0..copies {
+        let mut n = copy * per_copy;
+        for line in layers.split_inclusive('\n') {
+            if line.starts_with(";LAYER:") {
+                out.push_str(&format!(";LAYER:{n}\n"));
+                n += 1;
+            } else {
+                out.push_str(line);
+            }
+        }
+    }
+    out.push_str(tail);
+    out.into_bytes()
+}
