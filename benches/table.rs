@@ -1,13 +1,19 @@
 //! The README's speed table: `bench/run` (or `cargo bench --bench table`).
 //!
-//! Makes its own inputs (saddles of 100k, 1M and 4M triangles; a 100 MB G-code from the example's
-//! slice), times each stage as the median of several runs, one core unless said, and prints one
-//! Markdown table with each figure beside its baseline and target.
+//! Makes its own inputs (closed saddles of 100k, 1M and 4M triangles shaped like the example's
+//! mandrel; a 100 MB G-code made by repeating the example slice's layers), times each figure as
+//! the median of several runs, and prints one Markdown table, each figure beside its baseline
+//! measured in the same run and its target. Native Embree is measured when bench/run has built
+//! `embree_rays` (its path in $EMBREE_RAYS).
 
 mod support;
 
+use conformal::gcode::Mandrel;
 use conformal::mesh::{Frame, PlanarIndex, read_stl};
+use conformal::projection::project;
 use glam::{DVec2, DVec3};
+use std::path::Path;
+use std::process::Command;
 use std::time::Instant;
 use support::*;
 
@@ -23,50 +29,145 @@ fn median_secs(runs: usize, mut f: impl FnMut()) -> f64 {
     times[runs / 2]
 }
 
-fn cast_all(index: &PlanarIndex, points: &[DVec2]) -> usize {
-    points.iter().filter(|q| index.first_hit(**q).is_some()).count()
+fn one_core<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(f)
+}
+
+fn row(figure: &str, measured: String, baseline: String, target: &str) {
+    println!("| {figure} | {measured} | {baseline} | {target} |");
+}
+
+/// Peak resident memory of a command, in MB, from GNU time.
+fn peak_mb(args: &[&std::ffi::OsStr]) -> Option<f64> {
+    let out = Command::new("/usr/bin/time").arg("-f").arg("%M").args(args).output().ok()?;
+    let text = String::from_utf8_lossy(&out.stderr);
+    Some(text.lines().last()?.trim().parse::<f64>().ok()? / 1024.0)
 }
 
 fn main() {
+    let dir = tempfile::tempdir().unwrap();
     let frame = Frame::new(DVec3::NEG_Z).unwrap();
     let path = hilbert_points(10);
     let random = shuffled(&path);
+    let mps = |points: usize, secs: f64| format!("{:.1} M points/s", points as f64 / secs / 1e6);
+    let no_split = 1e9; // the points are already dense: cast them as they are
     println!("| figure | measured | baseline, same run | target |");
     println!("|---|---|---|---|");
+    let mut big_stl = None;
     for target in [100_000, 1_000_000, 4_000_000] {
         let mesh = saddle(closed_side_for(target), true);
         let n = mesh.triangles.len();
-        let millions = n as f64 / 1e6;
+        let m = n as f64 / 1e6;
         let stl = binary_stl(&mesh);
-        let read = median_secs(3, || {
-            read_stl(&stl).unwrap();
-        });
-        let build = median_secs(3, || {
-            PlanarIndex::build(&mesh, frame);
-        });
+        let stl_path = dir.path().join(format!("saddle{target}.stl"));
+        std::fs::write(&stl_path, &stl).unwrap();
+        let read = median_secs(3, || drop(read_stl(&stl).unwrap()));
+        row(&format!("STL read, binary, {n} triangles"), format!("{read:.3} s = {:.3} s/M", read / m), String::new(), "≤ 0.1 s/M");
+        let build1 = one_core(|| median_secs(3, || drop(PlanarIndex::build(&mesh, frame))));
+        let build2 = median_secs(3, || drop(PlanarIndex::build(&mesh, frame)));
+        row(
+            &format!("index build, {n} triangles"),
+            format!("{:.3} s/M on one core, {:.3} s/M on two", build1 / m, build2 / m),
+            String::new(),
+            "≤ 0.3 s/M",
+        );
         let index = PlanarIndex::build(&mesh, frame);
-        let hits = cast_all(&index, &path);
-        assert_eq!(hits, path.len(), "every point is over the saddle");
-        let ordered = median_secs(3, || {
-            cast_all(&index, &path);
-        });
-        let shuffled = median_secs(3, || {
-            cast_all(&index, &random);
-        });
-        let mpts = |secs: f64| path.len() as f64 / secs / 1e6;
-        println!("| STL read, binary, {n} triangles | {:.3} s ({:.3} s/M) | | ≤ 0.1 s/M |", read, read / millions);
-        println!("| index build, {n} triangles | {:.3} s ({:.3} s/M) | | ≤ 0.3 s/M |", build, build / millions);
-        println!("| projection, path order, {} points, {n} triangles | {:.1} M points/s | | ≥ 20 M/s (1M), ≥ 10 M/s (4M) |", path.len(), mpts(ordered));
-        println!("| projection, random order, {n} triangles | {:.1} M points/s | | |", mpts(shuffled));
+        let cast = |points: &[DVec2]| {
+            let p = project(&[points.to_vec()], &index, no_split).unwrap();
+            assert_eq!(p.missed, 0, "every point is over the saddle");
+        };
+        let ordered1 = one_core(|| median_secs(3, || cast(&path)));
+        let ordered2 = median_secs(3, || cast(&path));
+        let random1 = one_core(|| median_secs(3, || cast(&random)));
+        let goal = if target == 1_000_000 { "≥ 20 M/s" } else if target == 4_000_000 { "≥ 10 M/s" } else { "" };
+        let mut baseline = String::new();
+        if let Ok(embree) = std::env::var("EMBREE_RAYS") {
+            let points_path = dir.path().join("points.bin");
+            let bytes: Vec<u8> = path.iter().flat_map(|q| [q.x.to_le_bytes(), q.y.to_le_bytes()]).flatten().collect();
+            std::fs::write(&points_path, bytes).unwrap();
+            let out = Command::new(&embree).arg(&stl_path).arg(&points_path).arg("3").output().unwrap();
+            let text = String::from_utf8_lossy(&out.stdout);
+            if let Some(rate) = text.split_whitespace().next().and_then(|r| r.parse::<f64>().ok()) {
+                let ours = path.len() as f64 / ordered1;
+                baseline = format!("Embree 3 single rays, one core: {:.1} M rays/s; ours ×{:.2}", rate / 1e6, ours / rate);
+            }
+        }
+        row(
+            &format!("projection, path order, {} points, {n} triangles", path.len()),
+            format!("{} on one core, {} on two", mps(path.len(), ordered1), mps(path.len(), ordered2)),
+            baseline,
+            goal,
+        );
+        row(&format!("projection, random order, {n} triangles"), format!("{} on one core", mps(path.len(), random1)), String::new(), "");
         if target == 100_000 {
-            let sample = &path[..path.len().min(2000)];
-            let brute = median_secs(1, || {
-                sample.iter().for_each(|q| {
-                    brute_force_z(&mesh, *q);
-                })
-            });
-            let brute_rate = sample.len() as f64 / brute;
-            println!("| brute force (the paper's method), {n} triangles | | {brute_rate:.0} points/s: ×{:.0} slower | 59 points/s in the paper |", mpts(ordered) * 1e6 / brute_rate);
+            let sample = &path[..2000];
+            let brute = median_secs(1, || sample.iter().for_each(|q| { std::hint::black_box(brute_force_z(&mesh, *q)); }));
+            let rate = sample.len() as f64 / brute;
+            row(
+                &format!("the paper's method (every point against every triangle), {n} triangles"),
+                format!("{rate:.0} points/s"),
+                format!("ours ×{:.0} faster", path.len() as f64 / ordered1 / rate),
+                "the paper: 59 points/s",
+            );
+        }
+        if target == 4_000_000 {
+            big_stl = Some(stl_path);
+        }
+    }
+
+    let gcode = big_gcode(100_000_000);
+    let gcode_path = dir.path().join("big.gcode");
+    std::fs::write(&gcode_path, &gcode).unwrap();
+    let mb = gcode.len() as f64 / 1e6;
+    let scan = one_core(|| median_secs(3, || drop(Mandrel::read(&gcode).unwrap())));
+    row(&format!("G-code scan, {mb:.0} MB"), format!("{scan:.3} s = {:.0} MB/s", mb / scan), String::new(), "");
+    let copy_to = dir.path().join("copy.gcode");
+    let cp = median_secs(5, || assert!(Command::new("cp").arg(&gcode_path).arg(&copy_to).status().unwrap().success()));
+    let out = dir.path().join("out.gcode");
+    let example_stl = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/saddle.stl");
+    let filter_args = |stl: &Path| -> Vec<std::ffi::OsString> {
+        vec![
+            "--mesh".into(),
+            stl.into(),
+            "--pattern".into(),
+            "hilbert:order=4,size=24".into(),
+            gcode_path.clone().into(),
+            "-o".into(),
+            out.clone().into(),
+        ]
+    };
+    let binary = env!("CARGO_BIN_EXE_conformal");
+    let run = |stl: &Path| {
+        let status = Command::new(binary).args(filter_args(stl)).status().unwrap();
+        assert!(status.success());
+    };
+    let filter = median_secs(5, || run(&example_stl));
+    row(
+        &format!("the whole filter, {mb:.0} MB Cura G-code, small pattern"),
+        format!("{filter:.3} s"),
+        format!("`cp` of the file: {cp:.3} s; ratio {:.2}", filter / cp),
+        "≤ 2 × cp",
+    );
+    let mut args: Vec<std::ffi::OsString> = vec![binary.into()];
+    args.extend(filter_args(&example_stl));
+    let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+    if let Some(peak) = peak_mb(&os) {
+        let bound = mb + 150.0 * 2496.0 / 1e6 + 100.0;
+        row("peak memory, that run (2,496 triangles)", format!("{peak:.0} MB"), String::new(), &format!("≤ {bound:.0} MB"));
+    }
+    if let Some(stl) = big_stl {
+        let mut args: Vec<std::ffi::OsString> = vec![binary.into()];
+        args.extend(filter_args(&stl));
+        let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+        let clock = Instant::now();
+        if let Some(peak) = peak_mb(&os) {
+            let bound = mb + 150.0 * 4.008 + 100.0;
+            row(
+                "the whole filter and its peak memory, with the 4,008,000-triangle saddle",
+                format!("{:.2} s, {peak:.0} MB", clock.elapsed().as_secs_f64()),
+                String::new(),
+                &format!("≤ {bound:.0} MB"),
+            );
         }
     }
 }

@@ -12,6 +12,7 @@
 
 use super::{Frame, Mesh};
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
 use robust::{Coord, orient2d};
 
 /// Where a ray met the mesh: a small named struct rather than a tuple.
@@ -34,7 +35,7 @@ pub struct PlanarIndex<'m> {
     grid: Grid,
 }
 
-/// A triangle as the plane sees it.
+/// A triangle as the plane sees it: what a point query reads of it, in one cache line.
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
 struct Flat {
@@ -44,7 +45,7 @@ struct Flat {
     min_depth: f64,
     /// The sign of the projected area; 0 for facets seen edge-on, which rays never enter (their
     /// edges belong to neighbours too) but which still count for distance queries.
-    winding: f64,
+    winding: f32,
 }
 
 struct Grid {
@@ -53,10 +54,14 @@ struct Grid {
     cell: f64,
     nx: usize,
     ny: usize,
-    /// Cell c holds `ids[starts[c]..starts[c + 1]]`, least deep first.
+    /// Cell c holds the triangles `ids[starts[c]..starts[c + 1]]`, least deep first. Cells are
+    /// numbered by tiles of 8 × 8, tile after tile, so that neighbours in both directions are near
+    /// in memory.
     starts: Vec<u32>,
     ids: Vec<u32>,
 }
+
+const TILE: usize = 8;
 
 fn coord(p: DVec2) -> Coord<f64> {
     Coord { x: p.x, y: p.y }
@@ -66,16 +71,18 @@ impl<'m> PlanarIndex<'m> {
     pub fn build(mesh: &'m Mesh, frame: Frame) -> Self {
         let flat: Vec<Flat> = mesh
             .triangles
-            .iter()
+            .par_iter()
             .map(|t| {
                 let points = t.corners();
                 let corners = points.map(|p| frame.to_plane(p));
                 let area = orient2d(coord(corners[0]), coord(corners[1]), coord(corners[2]));
                 let min_depth = points.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
-                Flat { corners, min_depth, winding: if area == 0.0 { 0.0 } else { area.signum() } }
+                let winding = if area == 0.0 { 0.0 } else { area.signum() as f32 };
+                Flat { corners, min_depth, winding }
             })
             .collect();
-        let grid = Grid::build(&flat);
+        let mut grid = Grid::frame(&flat);
+        grid.file(&flat);
         Self { mesh, frame, flat, grid }
     }
 
@@ -109,7 +116,7 @@ impl<'m> PlanarIndex<'m> {
 
     /// The point of triangle `id` on the ray through `q`, if the closed projected triangle holds `q`.
     fn point_on(&self, id: usize, flat: &Flat, q: DVec2) -> Option<DVec3> {
-        let s = flat.winding;
+        let s = flat.winding as f64;
         let [a, b, c] = flat.corners;
         // The box first: most candidates fail it, for a few comparisons.
         if s == 0.0 || q.cmplt(a.min(b).min(c)).any() || q.cmpgt(a.max(b).max(c)).any() {
@@ -149,7 +156,8 @@ impl<'m> PlanarIndex<'m> {
 }
 
 impl Grid {
-    fn build(flat: &[Flat]) -> Self {
+    /// The grid's extent and cell size, with no triangles filed yet.
+    fn frame(flat: &[Flat]) -> Self {
         let mut lo = DVec2::splat(f64::INFINITY);
         let mut hi = DVec2::splat(f64::NEG_INFINITY);
         for p in flat.iter().flat_map(|f| f.corners) {
@@ -159,16 +167,20 @@ impl Grid {
         let extent = (hi - lo).max(DVec2::splat(1e-9));
         // About one triangle per cell: each point query then tests a handful of triangles.
         let cell = (extent.x * extent.y / flat.len().max(1) as f64).sqrt().max(extent.max_element() / 8192.0);
-        let nx = ((extent.x / cell).ceil() as usize).clamp(1, 8192);
-        let ny = ((extent.y / cell).ceil() as usize).clamp(1, 8192);
-        let mut grid = Grid { origin: lo, far: hi, cell, nx, ny, starts: vec![0; nx * ny + 1], ids: Vec::new() };
-        let span = |f: &Flat| grid.span(tri_min(&f.corners), tri_max(&f.corners));
-        let mut counts = vec![0u32; nx * ny + 1];
+        let tiles = |length: f64| ((length / cell).ceil() as usize).clamp(1, 8192).div_ceil(TILE) * TILE;
+        let (nx, ny) = (tiles(extent.x), tiles(extent.y));
+        Grid { origin: lo, far: hi, cell, nx, ny, starts: Vec::new(), ids: Vec::new() }
+    }
+
+    /// Files every record in each cell its box touches, least deep first.
+    fn file(&mut self, flat: &[Flat]) {
+        let cells = self.nx * self.ny;
+        let mut counts = vec![0u32; cells + 1];
         for f in flat {
-            let (x, y) = span(f);
+            let (x, y) = self.span(tri_min(&f.corners), tri_max(&f.corners));
             for cy in y {
-                for c in cy * nx + x.start()..=cy * nx + x.end() {
-                    counts[c + 1] += 1;
+                for cx in x.clone() {
+                    counts[self.index(cx, cy) + 1] += 1;
                 }
             }
         }
@@ -178,23 +190,36 @@ impl Grid {
         let mut fill = counts.clone();
         let mut ids = vec![0u32; *counts.last().unwrap() as usize];
         for (id, f) in flat.iter().enumerate() {
-            let (x, y) = span(f);
+            let (x, y) = self.span(tri_min(&f.corners), tri_max(&f.corners));
             for cy in y {
-                for c in cy * nx + x.start()..=cy * nx + x.end() {
+                for cx in x.clone() {
+                    let c = self.index(cx, cy);
                     ids[fill[c] as usize] = id as u32;
                     fill[c] += 1;
                 }
             }
         }
-        for c in 0..nx * ny {
-            let cell = &mut ids[counts[c] as usize..counts[c + 1] as usize];
+        // Cells sort on both cores: split the ids where the cells split.
+        let mut rest: &mut [u32] = &mut ids;
+        let mut pieces: Vec<&mut [u32]> = Vec::with_capacity(cells);
+        for c in 0..cells {
+            let (cell, tail) = rest.split_at_mut((counts[c + 1] - counts[c]) as usize);
+            pieces.push(cell);
+            rest = tail;
+        }
+        pieces.into_par_iter().with_min_len(4096).for_each(|cell| {
             if cell.len() > 1 {
                 cell.sort_unstable_by(|a, b| flat[*a as usize].min_depth.total_cmp(&flat[*b as usize].min_depth).then(a.cmp(b)));
             }
-        }
-        grid.starts = counts;
-        grid.ids = ids;
-        grid
+        });
+        self.starts = counts;
+        self.ids = ids;
+    }
+
+    /// Tile by tile, row-major inside a tile.
+    fn index(&self, cx: usize, cy: usize) -> usize {
+        let tile = (cy / TILE) * (self.nx / TILE) + cx / TILE;
+        tile * TILE * TILE + (cy % TILE) * TILE + cx % TILE
     }
 
     /// Cell coordinates are clamped, and computed the same way for boxes and points, so a point
@@ -214,7 +239,7 @@ impl Grid {
     }
 
     fn cell(&self, cx: usize, cy: usize) -> &[u32] {
-        let c = cy * self.nx + cx;
+        let c = self.index(cx, cy);
         &self.ids[self.starts[c] as usize..self.starts[c + 1] as usize]
     }
 

@@ -2,6 +2,7 @@ use super::subdivide;
 use crate::mesh::{Hit, PlanarIndex};
 use crate::pattern::Path2;
 use glam::DVec2;
+use rayon::prelude::*;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ProjectionError {
@@ -21,6 +22,9 @@ pub enum ProjectionError {
     )]
     TooManyPoints { points: f64, max_segment: f64 },
 }
+
+/// Points cast together: enough to keep both cores busy, few enough to hold their hits lightly.
+const BATCH: usize = 1 << 16;
 
 /// Far beyond any print (an order-12 Hilbert curve has 16.8M vertices), and still within memory.
 pub const MAX_POINTS: usize = 100_000_000;
@@ -51,22 +55,47 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     let mut projection = Projection { runs: Vec::new(), points: 0, missed: 0 };
     let mut lo = DVec2::splat(f64::INFINITY);
     let mut hi = DVec2::splat(f64::NEG_INFINITY);
+    // Points are cast a batch at a time on every core (each cast is independent), then strung
+    // into runs in order; a batch bounds the memory the casts hold.
+    let mut batch: Vec<DVec2> = Vec::with_capacity(BATCH);
+    let mut path_ends: Vec<usize> = Vec::new();
+    let mut run: Vec<Hit> = Vec::new();
+    let flush = |batch: &mut Vec<DVec2>, path_ends: &mut Vec<usize>, projection: &mut Projection, run: &mut Vec<Hit>| {
+        let hits: Vec<Option<Hit>> = batch.par_iter().with_min_len(4096).map(|q| index.first_hit(*q)).collect();
+        let mut ends = path_ends.iter().peekable();
+        for (i, hit) in hits.into_iter().enumerate() {
+            match hit {
+                Some(hit) => run.push(hit),
+                None => {
+                    projection.missed += 1;
+                    close_run(&mut projection.runs, run);
+                }
+            }
+            while ends.next_if(|&&end| end == i + 1).is_some() {
+                close_run(&mut projection.runs, run);
+            }
+        }
+        batch.clear();
+        path_ends.clear();
+    };
     for path in paths {
-        let mut run: Vec<Hit> = Vec::new();
         for q in subdivide(path, max_segment) {
             projection.points += 1;
             lo = lo.min(q);
             hi = hi.max(q);
-            match index.first_hit(q) {
-                Some(hit) => run.push(hit),
-                None => {
-                    projection.missed += 1;
-                    close_run(&mut projection.runs, &mut run);
-                }
+            batch.push(q);
+            if batch.len() == BATCH {
+                flush(&mut batch, &mut path_ends, &mut projection, &mut run);
             }
         }
-        close_run(&mut projection.runs, &mut run);
+        // The path ends after the last point pushed, in this batch or the one just cast.
+        match batch.len() {
+            0 => close_run(&mut projection.runs, &mut run),
+            n => path_ends.push(n),
+        }
     }
+    flush(&mut batch, &mut path_ends, &mut projection, &mut run);
+    close_run(&mut projection.runs, &mut run);
     if projection.missed == projection.points {
         let (mesh_min, mesh_max) = index.footprint();
         return Err(ProjectionError::MissesMesh {
