@@ -62,7 +62,12 @@ fn main() {
         let stl_path = dir.path().join(format!("saddle{target}.stl"));
         std::fs::write(&stl_path, &stl).unwrap();
         let read = median_secs(3, || drop(read_stl(&stl).unwrap()));
-        row(&format!("STL read, binary, {n} triangles"), format!("{read:.3} s = {:.3} s/M", read / m), String::new(), "≤ 0.1 s/M");
+        row(
+            &format!("STL read, binary, {n} triangles"),
+            format!("{read:.3} s = {:.3} s/M", read / m),
+            String::new(),
+            "≤ 0.1 s/M",
+        );
         let build1 = one_core(|| median_secs(3, || drop(PlanarIndex::build(&mesh, frame))));
         let build2 = median_secs(3, || drop(PlanarIndex::build(&mesh, frame)));
         row(
@@ -79,7 +84,13 @@ fn main() {
         let ordered1 = one_core(|| median_secs(3, || cast(&path)));
         let ordered2 = median_secs(3, || cast(&path));
         let random1 = one_core(|| median_secs(3, || cast(&random)));
-        let goal = if target == 1_000_000 { "≥ 20 M/s" } else if target == 4_000_000 { "≥ 10 M/s" } else { "" };
+        let goal = if target == 1_000_000 {
+            "≥ 20 M/s"
+        } else if target == 4_000_000 {
+            "≥ 10 M/s"
+        } else {
+            ""
+        };
         let mut baseline = String::new();
         if let Ok(embree) = std::env::var("EMBREE_RAYS") {
             let points_path = dir.path().join("points.bin");
@@ -89,7 +100,8 @@ fn main() {
             let text = String::from_utf8_lossy(&out.stdout);
             if let Some(rate) = text.split_whitespace().next().and_then(|r| r.parse::<f64>().ok()) {
                 let ours = path.len() as f64 / ordered1;
-                baseline = format!("Embree 3 single rays, one core: {:.1} M rays/s; ours ×{:.2}", rate / 1e6, ours / rate);
+                baseline =
+                    format!("Embree 3 single rays, one core: {:.1} M rays/s; ours ×{:.2}", rate / 1e6, ours / rate);
             }
         }
         row(
@@ -98,10 +110,19 @@ fn main() {
             baseline,
             goal,
         );
-        row(&format!("projection, random order, {n} triangles"), format!("{} on one core", mps(path.len(), random1)), String::new(), "");
+        row(
+            &format!("projection, random order, {n} triangles"),
+            format!("{} on one core", mps(path.len(), random1)),
+            String::new(),
+            "",
+        );
         if target == 100_000 {
             let sample = &path[..2000];
-            let brute = median_secs(1, || sample.iter().for_each(|q| { std::hint::black_box(brute_force_z(&mesh, *q)); }));
+            let brute = median_secs(1, || {
+                sample.iter().for_each(|q| {
+                    std::hint::black_box(brute_force_z(&mesh, *q));
+                })
+            });
             let rate = sample.len() as f64 / brute;
             row(
                 &format!("the paper's method (every point against every triangle), {n} triangles"),
@@ -153,7 +174,12 @@ fn main() {
     let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
     if let Some(peak) = peak_mb(&os) {
         let bound = mb + 150.0 * 2496.0 / 1e6 + 100.0;
-        row("peak memory, that run (2,496 triangles)", format!("{peak:.0} MB"), String::new(), &format!("≤ {bound:.0} MB"));
+        row(
+            "peak memory, that run (2,496 triangles)",
+            format!("{peak:.0} MB"),
+            String::new(),
+            &format!("≤ {bound:.0} MB"),
+        );
     }
     if let Some(stl) = big_stl {
         let mut args: Vec<std::ffi::OsString> = vec![binary.into()];

@@ -140,18 +140,29 @@ impl<'m> PlanarIndex<'m> {
     }
 
     /// The distance from `p` to the nearest facet, if one lies within `radius`.
+    ///
+    /// The search box grows from a few cells, doubling until it holds a facet nearer than its
+    /// half-width (a facet within distance h of `p` has a point within h of it in the plane, so it
+    /// is in the box) or reaches `radius`: on a fine mesh the whole radius can hold millions of
+    /// triangles, while the nearest is usually a few cells away.
     pub fn distance_within(&self, p: DVec3, radius: f64) -> Option<f64> {
         let q = self.frame.to_plane(p);
-        let reach = DVec2::splat(radius);
-        let mut nearest: Option<f64> = None;
-        for &id in self.grid.cells_in(q - reach, q + reach) {
-            let triangle = &self.mesh.triangles[id as usize];
-            let d = triangle.closest_point(p).distance(p);
-            if d <= radius && nearest.is_none_or(|n| d < n) {
-                nearest = Some(d);
+        let mut reach = (4.0 * self.grid.cell).min(radius);
+        loop {
+            let mut nearest: Option<f64> = None;
+            let box_reach = DVec2::splat(reach);
+            for &id in self.grid.cells_in(q - box_reach, q + box_reach) {
+                let d = self.mesh.triangles[id as usize].closest_point(p).distance(p);
+                if d <= radius && nearest.is_none_or(|n| d < n) {
+                    nearest = Some(d);
+                }
+            }
+            match nearest {
+                Some(d) if d <= reach => return Some(d),
+                _ if reach >= radius => return nearest,
+                _ => reach = (reach * 2.0).min(radius),
             }
         }
-        nearest
     }
 }
 
@@ -209,7 +220,9 @@ impl Grid {
         }
         pieces.into_par_iter().with_min_len(4096).for_each(|cell| {
             if cell.len() > 1 {
-                cell.sort_unstable_by(|a, b| flat[*a as usize].min_depth.total_cmp(&flat[*b as usize].min_depth).then(a.cmp(b)));
+                cell.sort_unstable_by(|a, b| {
+                    flat[*a as usize].min_depth.total_cmp(&flat[*b as usize].min_depth).then(a.cmp(b))
+                });
             }
         });
         self.starts = counts;
@@ -332,6 +345,17 @@ mod tests {
     }
 
     proptest! {
+        /// The growing search finds what a search of every triangle finds.
+        #[test]
+        fn distance_is_the_nearest_facets(x in -1.0f64..7.0, y in -1.0f64..7.0, z in -2.0f64..3.0, r in 0.01f64..3.0) {
+            let mesh = grid(24, |x, y| 0.3 * (x * 0.9).sin() + 0.2 * y);
+            let index = PlanarIndex::build(&mesh, down());
+            let p = DVec3::new(x * 4.0, y * 4.0, z);
+            let all = mesh.triangles.iter().map(|t| t.closest_point(p).distance(p)).fold(f64::INFINITY, f64::min);
+            let expected = (all <= r).then_some(all);
+            prop_assert_eq!(index.distance_within(p, r), expected);
+        }
+
         /// On a bumpy grid, a hit always lies on the triangle it names, at the plane point asked,
         /// to within 1e-6 mm; and nothing inside the grid's square misses.
         #[test]

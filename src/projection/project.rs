@@ -60,24 +60,25 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     let mut batch: Vec<DVec2> = Vec::with_capacity(BATCH);
     let mut path_ends: Vec<usize> = Vec::new();
     let mut run: Vec<Hit> = Vec::new();
-    let flush = |batch: &mut Vec<DVec2>, path_ends: &mut Vec<usize>, projection: &mut Projection, run: &mut Vec<Hit>| {
-        let hits: Vec<Option<Hit>> = batch.par_iter().with_min_len(4096).map(|q| index.first_hit(*q)).collect();
-        let mut ends = path_ends.iter().peekable();
-        for (i, hit) in hits.into_iter().enumerate() {
-            match hit {
-                Some(hit) => run.push(hit),
-                None => {
-                    projection.missed += 1;
+    let flush =
+        |batch: &mut Vec<DVec2>, path_ends: &mut Vec<usize>, projection: &mut Projection, run: &mut Vec<Hit>| {
+            let hits: Vec<Option<Hit>> = batch.par_iter().with_min_len(4096).map(|q| index.first_hit(*q)).collect();
+            let mut ends = path_ends.iter().peekable();
+            for (i, hit) in hits.into_iter().enumerate() {
+                match hit {
+                    Some(hit) => run.push(hit),
+                    None => {
+                        projection.missed += 1;
+                        close_run(&mut projection.runs, run);
+                    }
+                }
+                while ends.next_if(|&&end| end == i + 1).is_some() {
                     close_run(&mut projection.runs, run);
                 }
             }
-            while ends.next_if(|&&end| end == i + 1).is_some() {
-                close_run(&mut projection.runs, run);
-            }
-        }
-        batch.clear();
-        path_ends.clear();
-    };
+            batch.clear();
+            path_ends.clear();
+        };
     for path in paths {
         for q in subdivide(path, max_segment) {
             projection.points += 1;
