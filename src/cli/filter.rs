@@ -2,13 +2,15 @@
 
 use super::args::FilterArgs;
 use super::cast::Caster;
-use super::inputs::{display, parse_patterns, read_bytes, read_mesh};
-use super::output::write_output;
+use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
+use super::output::{write_file_with, write_output};
 use super::report::{MandrelReport, Report, Timings};
 use super::slic3r_env;
 use conformal::Error;
 use conformal::gcode::Mandrel;
-use conformal::gcode::assemble::{Combined, PrintSettings, combine};
+use conformal::gcode::assemble::{Combined, Piece, PrintSettings, combine};
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom, Write};
 use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::{Footprint, Pattern};
@@ -30,7 +32,7 @@ fn positive(name: &str, value: f64) -> Result<f64, Error> {
 
 /// Everything a run of the filter computes before it writes a byte.
 pub struct Job {
-    pub file: Vec<u8>,
+    pub file: Bytes,
     pub mandrel: Mandrel,
     pub settings: PrintSettings,
     /// `None` when no pattern was given (`inspect` without `--pattern`).
@@ -52,7 +54,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     let mut job = prepare(args)?;
     let combined = job.combined.as_ref().expect("patterns were given");
     let t = &mut job.report.timings;
-    Timings::time(&mut t.write_s, || write_output(target, |w| combined.write_to(&job.file, w)))?;
+    Timings::time(&mut t.write_s, || write_combined(target, args.input.as_deref(), &job.file, combined))?;
     t.total_s = started.elapsed().as_secs_f64();
     if args.verbose {
         eprintln!("{}", t.line());
@@ -61,6 +63,33 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         write_output(Some(path), |w| w.write_all(job.report.to_json().as_bytes()))?;
     }
     Ok(())
+}
+
+/// Writes the combined file. From a file to a file, the mandrel's bytes are copied file to file
+/// (`copy_file_range` on Linux, as `cp` does), which on a big G-code is several times faster than
+/// writing them out of memory; otherwise they are written from the bytes read.
+fn write_combined(target: Option<&Path>, input: Option<&Path>, file: &[u8], combined: &Combined) -> Result<(), Error> {
+    let source = input.filter(|p| *p != Path::new("-")).and_then(|p| File::open(p).ok());
+    match (target.filter(|t| *t != Path::new("-")), source) {
+        (Some(target), Some(mut source)) if source.metadata().is_ok_and(|m| m.len() == file.len() as u64) => {
+            write_file_with(target, |out| {
+                for piece in combined.pieces(file.len()) {
+                    match piece {
+                        Piece::Mandrel(range) => {
+                            source.seek(SeekFrom::Start(range.start as u64))?;
+                            let want = range.len() as u64;
+                            if std::io::copy(&mut (&mut source).take(want), out)? != want {
+                                return Err(std::io::Error::other("the G-code changed while it was read"));
+                            }
+                        }
+                        Piece::New(bytes) => out.write_all(bytes)?,
+                    }
+                }
+                Ok(())
+            })
+        }
+        _ => write_output(target, |w| combined.write_to(file, w)),
+    }
 }
 
 /// Reads, places, projects, orders and assembles; writes nothing.
@@ -75,7 +104,7 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
 
     let mut t = Timings::default();
     let (file, mandrel) = Timings::time(&mut t.read_gcode_s, || -> Result<_, Error> {
-        let file = read_bytes(input)?;
+        let file = map_or_read(input)?;
         let mandrel = Mandrel::read(&file).map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
         Ok((file, mandrel))
     })?;

@@ -13,6 +13,42 @@ pub fn display(path: Option<&Path>) -> String {
     }
 }
 
+/// The G-code's bytes: a regular file is mapped rather than read (a 100 MB file is then in
+/// memory without a copy), stdin is read.
+pub enum Bytes {
+    Mapped(memmap2::Mmap),
+    Read(Vec<u8>),
+}
+
+impl std::ops::Deref for Bytes {
+    type Target = [u8];
+
+    fn deref(&self) -> &[u8] {
+        match self {
+            Bytes::Mapped(map) => map,
+            Bytes::Read(bytes) => bytes,
+        }
+    }
+}
+
+/// Maps a regular file (unless it is empty, which cannot be mapped), else reads it.
+///
+/// A mapped file that another program truncates while conformal runs would fault; conformal
+/// itself only ever replaces files by renaming, which leaves a mapping intact.
+pub fn map_or_read(path: Option<&Path>) -> Result<Bytes, Error> {
+    let name = display(path);
+    let io = |source| Error::Io { path: name.clone(), source };
+    if let Some(p) = path.filter(|p| *p != Path::new("-")) {
+        let file = std::fs::File::open(p).map_err(io)?;
+        let meta = file.metadata().map_err(io)?;
+        if meta.is_file() && meta.len() > 0 {
+            // SAFETY: the mapping is only read; see above for what a concurrent truncation does.
+            return unsafe { memmap2::Mmap::map(&file) }.map(Bytes::Mapped).map_err(io);
+        }
+    }
+    read_bytes(path).map(Bytes::Read)
+}
+
 /// A file's bytes, or stdin's for `-` or no path.
 pub fn read_bytes(path: Option<&Path>) -> Result<Vec<u8>, Error> {
     let name = display(path);

@@ -2,6 +2,7 @@
 //! temporary file beside it and renamed over it; stdout gets the bytes only once they all exist.
 
 use conformal::Error;
+use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
@@ -21,22 +22,30 @@ pub fn write_output(path: Option<&Path>, write: impl FnOnce(&mut dyn Write) -> i
 }
 
 fn write_file(path: &Path, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> Result<(), Error> {
+    write_file_with(path, |file| {
+        let mut out = BufWriter::with_capacity(1 << 16, file);
+        write(&mut out).and_then(|()| out.flush())
+    })
+}
+
+/// Writes the file `path` atomically through `write`, which gets the temporary file itself (so it
+/// can have the kernel copy into it).
+pub fn write_file_with(path: &Path, write: impl FnOnce(&mut File) -> io::Result<()>) -> Result<(), Error> {
     let io = |source| Error::Io { path: path.display().to_string(), source };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let temp = tempfile::Builder::new().prefix(".conformal-").tempfile_in(dir).map_err(io)?;
-    let mut out = BufWriter::with_capacity(1 << 16, temp);
-    write(&mut out).and_then(|()| out.flush()).map_err(io)?;
-    let temp = out.into_inner().map_err(|e| io(e.into_error()))?;
+    let mut temp = tempfile::Builder::new().prefix(".conformal-").tempfile_in(dir).map_err(io)?;
+    write(temp.as_file_mut()).map_err(io)?;
     // Keep an existing file's permissions; a new one gets the usual 0644, not the temp file's 0600.
     let permissions = match std::fs::metadata(path) {
         Ok(meta) => meta.permissions(),
         Err(_) => new_file_permissions(),
     };
     temp.as_file().set_permissions(permissions).map_err(io)?;
-    temp.as_file().sync_all().map_err(io)?;
+    // No fsync: the rename is atomic for every other process, a killed run leaves the old file,
+    // and waiting for the disk would double the time of a run on a big file (as `cp` does not).
     temp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
 }

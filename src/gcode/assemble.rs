@@ -39,15 +39,35 @@ pub struct Combined {
     pub filament_mm: f64,
 }
 
+/// A stretch of the combined file: the mandrel's own bytes, or new ones.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Piece<'a> {
+    Mandrel(Range<usize>),
+    New(&'a [u8]),
+}
+
 impl Combined {
-    pub fn write_to(&self, file: &[u8], out: &mut (impl Write + ?Sized)) -> io::Result<()> {
+    /// The combined file of a mandrel `len` bytes long, in order.
+    pub fn pieces(&self, len: usize) -> impl Iterator<Item = Piece<'_>> {
         let mut at = 0;
+        let mut pieces = Vec::with_capacity(2 * self.splices.len() + 1);
         for splice in &self.splices {
-            out.write_all(&file[at..splice.range.start])?;
-            out.write_all(&splice.bytes)?;
+            pieces.push(Piece::Mandrel(at..splice.range.start));
+            pieces.push(Piece::New(&splice.bytes));
             at = splice.range.end;
         }
-        out.write_all(&file[at..])
+        pieces.push(Piece::Mandrel(at..len));
+        pieces.into_iter()
+    }
+
+    pub fn write_to(&self, file: &[u8], out: &mut (impl Write + ?Sized)) -> io::Result<()> {
+        for piece in self.pieces(file.len()) {
+            match piece {
+                Piece::Mandrel(range) => out.write_all(&file[range])?,
+                Piece::New(bytes) => out.write_all(bytes)?,
+            }
+        }
+        Ok(())
     }
 }
 

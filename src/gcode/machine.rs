@@ -88,8 +88,15 @@ impl MachineState {
     pub fn execute(&mut self, code: &[u8]) -> Action {
         let mut words = scan::words(code);
         let Some((letter, number)) = words.next() else { return Action::Other };
-        let rest: Vec<(u8, f64)> = words.filter(|(_, v)| v.is_finite()).collect();
-        let get = |axis: u8| rest.iter().find(|(l, _)| *l == axis).map(|(_, v)| *v);
+        // The first value of each letter (a move has a handful), without allocating.
+        let mut values = [f64::NAN; 26];
+        for (letter, value) in words.filter(|(_, v)| v.is_finite()) {
+            let slot = &mut values[(letter - b'A') as usize];
+            if slot.is_nan() {
+                *slot = value;
+            }
+        }
+        let get = |axis: u8| Some(values[(axis - b'A') as usize]).filter(|v| !v.is_nan());
         match (letter, number as i64) {
             (b'G', 0..=3) if number.fract() == 0.0 => {
                 let before = *self;

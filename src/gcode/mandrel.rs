@@ -164,7 +164,12 @@ impl Mandrel {
         if file.iter().all(|b| b.is_ascii_whitespace()) {
             return Err(GcodeError::Empty);
         }
-        let mut reader = Reader::default();
+        // From the last layer marker on, every line is run in full: that is where the new layers go.
+        // Cura's marker is found near the end; PrusaSlicer's is looked for only after it.
+        let cura = memchr::memmem::rfind(file, b"\n;LAYER:").unwrap_or(0);
+        let prusa = memchr::memmem::rfind(&file[cura..], b"\n;LAYER_CHANGE").map(|i| cura + i);
+        let last_marker = prusa.unwrap_or(cura);
+        let mut reader = Reader { full_from: last_marker, ..Reader::default() };
         for line in scan::lines(file) {
             reader.line(&line, file);
         }
@@ -181,8 +186,68 @@ struct LayerEnd {
     retraction: Option<Retraction>,
 }
 
+/// The latest text of each axis word of the moves that the fast path passed over.
+///
+/// Most of a file is `G0`/`G1` moves whose only effect that matters later is where they leave
+/// the head and extruder. In absolute positioning that is each axis's last value, so those lines
+/// are skimmed for their words' text, and the numbers are parsed only when the state is next
+/// needed whole: at an outer wall, a retraction, a mode change, a layer's end, and everywhere in
+/// the last layer. The G-code scan then runs at memory speed rather than at float-parsing speed.
 #[derive(Default)]
-struct Reader {
+struct Deferred<'f> {
+    x: Option<&'f [u8]>,
+    y: Option<&'f [u8]>,
+    z: Option<&'f [u8]>,
+    e: Option<&'f [u8]>,
+    feed: Option<&'f [u8]>,
+    travel_feed: Option<&'f [u8]>,
+    pending: bool,
+}
+
+/// The words of a plain absolute `G0`/`G1` move with X, Y or Z (the fast path's lines), or
+/// `None` for anything to run in full.
+fn plain_move(code: &[u8]) -> Option<(bool, [Option<&[u8]>; 5])> {
+    let rapid = match code {
+        [b'G', b'0', rest @ ..] if rest.first().is_none_or(|c| *c == b' ' || *c == b'\t') => true,
+        [b'G', b'1', rest @ ..] if rest.first().is_none_or(|c| *c == b' ' || *c == b'\t') => false,
+        _ => return None,
+    };
+    let mut words: [Option<&[u8]>; 5] = [None; 5]; // X Y Z E F
+    let mut at = 2;
+    while at < code.len() {
+        while at < code.len() && (code[at] == b' ' || code[at] == b'\t') {
+            at += 1;
+        }
+        let Some(&letter) = code.get(at) else { break };
+        let start = at + 1;
+        at = start;
+        while at < code.len() && matches!(code[at], b'0'..=b'9' | b'.' | b'-' | b'+') {
+            at += 1;
+        }
+        if at == start || at < code.len() && !matches!(code[at], b' ' | b'\t' | b'\r') {
+            return None; // an exponent, a letter without a number, or text: the full reader decides
+        }
+        let slot = match letter {
+            b'X' => 0,
+            b'Y' => 1,
+            b'Z' => 2,
+            b'E' => 3,
+            b'F' => 4,
+            _ => return None,
+        };
+        words[slot] = Some(&code[start..at]);
+    }
+    if words[0].is_none() && words[1].is_none() && words[2].is_none() {
+        return None; // an E-only move may be a retraction
+    }
+    Some((rapid, words))
+}
+
+#[derive(Default)]
+struct Reader<'f> {
+    /// Lines from here on are always run in full.
+    full_from: usize,
+    deferred: Deferred<'f>,
     flavor: String,
     layer_height: Option<f64>,
     settings_text: String,
@@ -212,23 +277,88 @@ struct Reader {
     fan_off_at: Option<usize>,
 }
 
-impl Reader {
+impl<'f> Reader<'f> {
+    /// Brings the skimmed moves into the state.
+    fn settle(&mut self) {
+        if !self.deferred.pending {
+            return;
+        }
+        let d = std::mem::take(&mut self.deferred);
+        let number = |text: Option<&[u8]>| text.and_then(scan::parse_f64);
+        let state = self.state();
+        if let Some(x) = number(d.x) {
+            state.position.x = x;
+        }
+        if let Some(y) = number(d.y) {
+            state.position.y = y;
+        }
+        if let Some(z) = number(d.z) {
+            state.position.z = z;
+        }
+        if let Some(e) = number(d.e) {
+            state.e = e;
+        }
+        if let Some(f) = number(d.feed) {
+            state.feed = f;
+        }
+        if let Some(f) = number(d.travel_feed) {
+            state.travel_feed = f;
+        }
+    }
+
+    /// Skims a plain move when nothing needs its effect now; false when it must run in full.
+    fn skim(&mut self, line: &Line<'f>, code: &'f [u8]) -> bool {
+        let state = self.state.unwrap_or_default();
+        let must_run = line.start >= self.full_from
+            || self.outer_wall
+            || self.want_first_z
+            || self.last_layer.is_none()
+            || state.relative_xyz;
+        if must_run {
+            return false;
+        }
+        let Some((rapid, [x, y, z, e, feed])) = plain_move(code) else { return false };
+        let d = &mut self.deferred;
+        d.x = x.or(d.x);
+        d.y = y.or(d.y);
+        d.z = z.or(d.z);
+        if !state.e_is_relative() {
+            d.e = e.or(d.e);
+        }
+        d.feed = feed.or(d.feed);
+        if rapid {
+            d.travel_feed = feed.or(d.travel_feed);
+        }
+        // The retracted flag is left as it was: only the last layer's matters, and it is run in full.
+        d.pending = true;
+        true
+    }
+
     fn state(&mut self) -> &mut MachineState {
         self.state.get_or_insert_with(MachineState::default)
     }
 
-    fn line(&mut self, line: &Line, file: &[u8]) {
+    fn line(&mut self, line: &Line<'f>, file: &[u8]) {
         if line.text.first() == Some(&b';') {
             self.comment(line, file);
-        } else if !line.code().trim_ascii().is_empty() {
-            let fan_off = line.code().trim_ascii().eq_ignore_ascii_case(b"M107");
+        } else {
+            let code = line.code();
+            if code.trim_ascii().is_empty() {
+                return;
+            }
+            let fan_off = code.first().is_some_and(|c| c.eq_ignore_ascii_case(&b'M'))
+                && code.trim_ascii().eq_ignore_ascii_case(b"M107");
             self.fan_off_at = if fan_off { self.fan_off_at.or(Some(line.start)) } else { None };
-            self.code(line.code());
+            if !self.skim(line, code) {
+                self.settle();
+                self.code(code);
+            }
         }
     }
 
     /// Where a layer ends, with the machine as it stands there.
     fn layer_end_at(&mut self, offset: usize, eol: Vec<u8>, elapsed_s: f64) {
+        self.settle();
         let state = *self.state();
         self.layer_end = Some(LayerEnd { offset, eol, state, elapsed_s, retraction: self.retraction });
     }
@@ -345,7 +475,8 @@ impl Reader {
         self.state = Some(state);
     }
 
-    fn finish(self) -> Result<Mandrel, GcodeError> {
+    fn finish(mut self) -> Result<Mandrel, GcodeError> {
+        self.settle();
         let last_layer = self.last_layer.ok_or(GcodeError::NoLayers)?;
         let missing_end = if self.prusa { GcodeError::NoPrusaLayerEnd } else { GcodeError::NoLayerEnd(last_layer) };
         let LayerEnd { offset: insertion, eol, mut state, elapsed_s, retraction } =

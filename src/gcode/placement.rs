@@ -9,6 +9,7 @@
 use super::Mandrel;
 use crate::mesh::{Bounds, PlanarIndex};
 use glam::DVec3;
+use rayon::prelude::*;
 use serde::Serialize;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -75,11 +76,12 @@ pub fn check_fit(
     // The slicer cuts each layer at its middle but the wall's nozzle runs at its top: on a slope
     // that moves the wall by up to a layer height from the surface.
     let tolerance = expected + layer_height + 0.3;
-    let mut fit = Fit { samples: 0, misfit: 0, residual_mm: 0.0 };
+    let sampled: Vec<DVec3> = candidates.into_iter().step_by(stride).collect();
+    let distances: Vec<f64> =
+        sampled.par_iter().map(|p| index.distance_within(*p - offset, FIT_RADIUS).unwrap_or(FIT_RADIUS)).collect();
+    let mut fit = Fit { samples: distances.len(), misfit: 0, residual_mm: 0.0 };
     let mut squares = 0.0;
-    for p in candidates.iter().step_by(stride) {
-        let d = index.distance_within(*p - offset, FIT_RADIUS).unwrap_or(FIT_RADIUS);
-        fit.samples += 1;
+    for d in distances {
         fit.misfit += (d > tolerance) as usize;
         squares += (d - expected).powi(2);
     }
