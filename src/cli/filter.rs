@@ -9,13 +9,13 @@ use super::slic3r_env;
 use conformal::Error;
 use conformal::gcode::Mandrel;
 use conformal::gcode::assemble::{Combined, Piece, PrintSettings, combine};
-use std::fs::File;
-use std::io::{Read, Seek, SeekFrom, Write};
 use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::{Footprint, Pattern};
 use conformal::projection::{Course, LayerPlan, MAX_POINTS, stack_layers};
 use glam::DVec2;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 use std::time::Instant;
 

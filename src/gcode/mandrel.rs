@@ -158,6 +158,11 @@ fn duration_field(line: &Line, value: &[u8]) -> Option<HeaderField> {
 
 impl Mandrel {
     pub fn read(file: &[u8]) -> Result<Self, GcodeError> {
+        Self::read_skimming(file, true)
+    }
+
+    /// `skim` false runs every line in full: the reference the fast path is tested against.
+    fn read_skimming(file: &[u8], skim: bool) -> Result<Self, GcodeError> {
         if file.starts_with(b"GCDE") {
             return Err(GcodeError::Binary);
         }
@@ -168,7 +173,7 @@ impl Mandrel {
         // Cura's marker is found near the end; PrusaSlicer's is looked for only after it.
         let cura = memchr::memmem::rfind(file, b"\n;LAYER:").unwrap_or(0);
         let prusa = memchr::memmem::rfind(&file[cura..], b"\n;LAYER_CHANGE").map(|i| cura + i);
-        let last_marker = prusa.unwrap_or(cura);
+        let last_marker = if skim { prusa.unwrap_or(cura) } else { 0 };
         let mut reader = Reader { full_from: last_marker, ..Reader::default() };
         for line in scan::lines(file) {
             reader.line(&line, file);
@@ -318,13 +323,19 @@ impl<'f> Reader<'f> {
             return false;
         }
         let Some((rapid, [x, y, z, e, feed])) = plain_move(code) else { return false };
+        match e {
+            // Relative E adds up, so it is read now: the sum is the same in any order of moves.
+            Some(e) if state.e_is_relative() => {
+                let Some(delta) = scan::number(e) else { return false };
+                self.state().e += delta;
+            }
+            Some(e) => self.deferred.e = Some(e),
+            None => {}
+        }
         let d = &mut self.deferred;
         d.x = x.or(d.x);
         d.y = y.or(d.y);
         d.z = z.or(d.z);
-        if !state.e_is_relative() {
-            d.e = e.or(d.e);
-        }
         d.feed = feed.or(d.feed);
         if rapid {
             d.travel_feed = feed.or(d.travel_feed);
@@ -542,6 +553,29 @@ impl Mandrel {
                 filament_diameter: self.setting("filament_diameter"),
                 initial_layer_height: self.setting("first_layer_height"),
             },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn skimming_reads_every_real_file_as_running_it_in_full_does() {
+        let root = env!("CARGO_MANIFEST_DIR");
+        let mut files = vec![format!("{root}/examples/saddle.gcode")];
+        for entry in std::fs::read_dir(format!("{root}/tests/fixtures")).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "gcode") {
+                files.push(path.display().to_string());
+            }
+        }
+        assert!(files.len() >= 8, "{files:?}");
+        for file in files {
+            let bytes = std::fs::read(&file).unwrap();
+            let (skimmed, full) = (Mandrel::read_skimming(&bytes, true), Mandrel::read_skimming(&bytes, false));
+            assert!(skimmed == full, "{file}: the skimmed reading differs from the full one");
         }
     }
 }
