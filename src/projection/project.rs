@@ -80,6 +80,8 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
             path_ends.clear();
         };
     for path in paths {
+        // A run holds at most its path's points: growing it by doubling would copy it over and over.
+        run.reserve(path.len().min(BATCH));
         for q in subdivide(path, max_segment) {
             projection.points += 1;
             lo = lo.min(q);
