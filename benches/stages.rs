@@ -44,7 +44,9 @@ fn mesh_stages(c: &mut Criterion) {
 
 fn gcode_stages(c: &mut Criterion) {
     let gcode = big_gcode(10_000_000);
-    let mesh = conformal::mesh::read_stl(&std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/saddle.stl")).unwrap()).unwrap();
+    let mesh =
+        conformal::mesh::read_stl(&std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/saddle.stl")).unwrap())
+            .unwrap();
     let frame = Frame::new(DVec3::NEG_Z).unwrap();
     let mut group = c.benchmark_group("G-code, 10 MB");
     group.sample_size(20);
@@ -61,8 +63,15 @@ fn gcode_stages(c: &mut Criterion) {
             let shifted: Vec<_> = path.iter().map(|q| *q * (24.0 / 28.0)).collect();
             let runs = project(&[shifted], &index, 0.5).unwrap().runs;
             let plan = LayerStrategy::Reverse.plan(1, 1);
-            let stack = stack_layers(&[runs], &plan.courses, &frame, offset, 0.2, mandrel.state.position, PathOrder::Nearest);
-            let settings = PrintSettings { layer_height: 0.2, line_width: 0.4, filament_diameter: 1.75, speed_mm_s: 25.0, travel_z: 20.0 };
+            let stack =
+                stack_layers(&[runs], &plan.courses, &frame, offset, 0.2, mandrel.state.position, PathOrder::Nearest);
+            let settings = PrintSettings {
+                layer_height: 0.2,
+                line_width: 0.4,
+                filament_diameter: 1.75,
+                speed_mm_s: 25.0,
+                travel_z: 20.0,
+            };
             let combined = combine(&mandrel, &stack.layers, &settings, "bench");
             let mut out = Vec::with_capacity(gcode.len() + 100_000);
             combined.write_to(&gcode, &mut out).unwrap();

@@ -1,6 +1,7 @@
 //! The library's one error type: each variant names the input it concerns.
 
 use crate::gcode::GcodeError;
+use crate::gcode::mandrel::Bed;
 use crate::gcode::placement::PlacementError;
 use crate::mesh::StlError;
 use crate::mesh::frame::FrameError;
@@ -21,6 +22,12 @@ pub enum Error {
     Projection { spec: String, source: Box<ProjectionError> },
     #[error("G-code {path} with mesh {mesh}: {source}")]
     Placement { path: String, mesh: String, source: Box<PlacementError> },
+    #[error(
+        "the new layers would move the head to X{:.3} Y{:.3} Z{:.3}, outside the build volume \
+         {:.1}..{:.1} × {:.1}..{:.1} × {:.1}..{:.1} mm (from {}); move or shrink the pattern, or give --bed W,D,H",
+        position[0], position[1], position[2], bed.min[0], bed.max[0], bed.min[1], bed.max[1], bed.min[2], bed.max[2], bed.source
+    )]
+    OutsideBed { position: [f64; 3], bed: Bed },
     #[error(transparent)]
     Frame(#[from] FrameError),
     #[error("{0}")]

@@ -91,6 +91,11 @@ pub struct FilterArgs {
     /// G-code's outer walls when not given.
     #[arg(long, value_name = "DX,DY,DZ", value_parser = vec3, allow_hyphen_values = true)]
     pub offset: Option<DVec3>,
+    /// The build volume W,D,H in mm from the origin, when the G-code does not say it (PrusaSlicer's
+    /// bed_shape and max_print_height, Cura's machine settings, Griffin's machine name); every new
+    /// move must lie inside it.
+    #[arg(long, value_name = "W,D,H", value_parser = vec3)]
+    pub bed: Option<DVec3>,
     /// Layer height in mm [default: the G-code's `;Layer height:`].
     #[arg(long, value_name = "MM")]
     pub layer_height: Option<f64>,

@@ -9,11 +9,12 @@ use super::slic3r_env;
 use conformal::Error;
 use conformal::gcode::Mandrel;
 use conformal::gcode::assemble::{Combined, Piece, PrintSettings, combine};
+use conformal::gcode::mandrel::Bed;
 use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::{Footprint, Pattern};
 use conformal::projection::{Course, LayerPlan, MAX_POINTS, stack_layers};
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
@@ -215,6 +216,21 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
     let layers = stack.layers;
     let highest =
         layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
+    let bed = args.bed.map(|size| Bed::new(size.to_array(), false, "--bed")).or(mandrel.bed());
+    if let Some(bed) = bed {
+        let travel_z = highest + TRAVEL_CLEARANCE_MM;
+        let outside = layers
+            .iter()
+            .flat_map(|l| l.paths.iter())
+            .flat_map(|path| {
+                path.iter().copied().chain([path[0], path[path.len() - 1]].map(|p| DVec3::new(p.x, p.y, travel_z)))
+            })
+            .find(|p| !bed.contains(*p));
+        if let Some(position) = outside {
+            return Err(Error::OutsideBed { position: position.to_array(), bed });
+        }
+    }
+    report.bed = bed;
     let settings = PrintSettings {
         layer_height,
         line_width,

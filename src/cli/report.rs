@@ -29,6 +29,8 @@ pub struct Report {
     /// Between the paths in the order the patterns give them, for comparison.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub naive_travel: Option<Travel>,
+    /// The build volume every new move was checked against, if known.
+    pub bed: Option<conformal::gcode::mandrel::Bed>,
     pub offset: [f64; 3],
     /// "detected", "given", or "none" for `project`, which works in the mesh's coordinates.
     pub offset_source: &'static str,

@@ -34,8 +34,8 @@ pub struct Arc {
     pub center: ArcCenter,
 }
 
-/// A `G0`–`G3` as executed. Arcs end where they say; the mandrel's bookkeeping needs no more, and
-/// the planar G-code pattern flattens them.
+/// A `G0`–`G3` as executed: arcs end where they say, and [`Move::path`] flattens them for those
+/// who need the way there (the outer walls that place the mesh, the planar G-code pattern).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Move {
     pub arc: Option<Arc>,
@@ -48,6 +48,15 @@ pub struct Move {
 }
 
 impl Move {
+    /// The points the nozzle passes after `from`: the end for a line; for an arc, chords within
+    /// 5 µm of it (helical in Z if Z changes). An arc whose radius cannot span its chord is an error.
+    pub fn path(&self) -> Result<Vec<DVec3>, String> {
+        match self.arc {
+            Some(arc) => flatten_arc(self, arc),
+            None => Ok(vec![self.to]),
+        }
+    }
+
     /// A pure E move that pulls filament back.
     pub fn is_retraction(&self) -> bool {
         !self.xy_given && !self.z_given && self.extruded < 0.0
@@ -177,4 +186,48 @@ impl MachineState {
             _ => Action::Other,
         }
     }
+}
+
+/// The largest gap between an arc and its chords, in mm.
+const ARC_TOLERANCE_MM: f64 = 0.005;
+
+/// The points after the start of a `G2`/`G3` in the plane, as chords within the tolerance.
+fn flatten_arc(m: &Move, arc: Arc) -> Result<Vec<DVec3>, String> {
+    let (from, to) = (m.from.truncate(), m.to.truncate());
+    let center = match arc.center {
+        ArcCenter::Offset(offset) => from + offset,
+        ArcCenter::Radius(r) => {
+            let chord = to - from;
+            let half = chord.length() / 2.0;
+            if half == 0.0 || r.abs() < half - 1e-9 {
+                return Err(format!("the arc's radius {r} cannot span its chord of {:.4} mm", 2.0 * half));
+            }
+            let rise = (r * r - half * half).max(0.0).sqrt();
+            // Marlin's convention: a positive R takes the shorter arc.
+            let left = chord.perp() / (2.0 * half);
+            let side = if arc.clockwise == (r > 0.0) { -1.0 } else { 1.0 };
+            (from + to) / 2.0 + left * rise * side
+        }
+    };
+    let radius = from.distance(center);
+    if !(radius > 0.0 && radius.is_finite()) {
+        return Err("the arc has no radius".into());
+    }
+    let (a0, a1) = ((from - center).to_angle(), (to - center).to_angle());
+    let tau = std::f64::consts::TAU;
+    let mut sweep = if arc.clockwise { -(a0 - a1).rem_euclid(tau) } else { (a1 - a0).rem_euclid(tau) };
+    if sweep == 0.0 {
+        sweep = if arc.clockwise { -tau } else { tau }; // a full circle
+    }
+    let step = 2.0 * (1.0 - (ARC_TOLERANCE_MM / radius).min(1.0)).acos();
+    let n = ((sweep.abs() / step).ceil() as usize).clamp(1, 100_000);
+    let mut points: Vec<DVec3> = (1..n)
+        .map(|k| {
+            let t = k as f64 / n as f64;
+            let p = center + glam::DVec2::from_angle(a0 + sweep * t) * radius;
+            p.extend(m.from.z + (m.to.z - m.from.z) * t)
+        })
+        .collect();
+    points.push(m.to);
+    Ok(points)
 }

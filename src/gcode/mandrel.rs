@@ -116,7 +116,40 @@ pub struct Mandrel {
     pub prusa_stats: PrusaStats,
     /// The resolved width PrusaSlicer states in its header.
     pub external_perimeter_width: Option<f64>,
+    /// Griffin's `;TARGET_MACHINE.NAME:`.
+    pub target_machine: Option<String>,
 }
+
+/// The volume the head may move in, and what said so.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Bed {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+    pub source: &'static str,
+}
+
+impl Bed {
+    /// A bed of `size` from the origin, or centred on it.
+    pub fn new(size: [f64; 3], centred: bool, source: &'static str) -> Self {
+        let min = if centred { [-size[0] / 2.0, -size[1] / 2.0, 0.0] } else { [0.0; 3] };
+        Bed { min, max: [min[0] + size[0], min[1] + size[1], size[2]], source }
+    }
+
+    pub fn contains(&self, p: DVec3) -> bool {
+        // Positions are written to 3 decimals: half a unit of slack.
+        (0..3).all(|i| p[i] >= self.min[i] - 5e-4 && p[i] <= self.max[i] + 5e-4)
+    }
+}
+
+/// Ultimaker's printers, whose Griffin files name the machine but not its size (build volumes
+/// from Cura's definitions: machine_width, machine_depth, machine_height).
+const GRIFFIN_MACHINES: &[(&str, [f64; 3])] = &[
+    ("Ultimaker S5", [330.0, 240.0, 300.0]),
+    ("Ultimaker S7", [330.0, 240.0, 300.0]),
+    ("Ultimaker S3", [230.0, 190.0, 200.0]),
+    ("Ultimaker 3", [215.0, 215.0, 200.0]),
+    ("Ultimaker 3 Extended", [215.0, 215.0, 300.0]),
+];
 
 /// `;TYPE:` of the outermost wall: Cura, PrusaSlicer, OrcaSlicer and Bambu Studio.
 const OUTER_WALLS: [&[u8]; 3] = [b"WALL-OUTER", b"External perimeter", b"Outer wall"];
@@ -277,6 +310,7 @@ struct Reader<'f> {
     prusa_settings: HashMap<String, String>,
     prusa_stats: PrusaStats,
     external_perimeter_width: Option<f64>,
+    target_machine: Option<String>,
     /// Where a run of `M107` lines began, if the last code was one: PrusaSlicer turns the fan off
     /// just before its end code, and the pattern goes before that.
     fan_off_at: Option<usize>,
@@ -446,7 +480,9 @@ impl<'f> Reader<'f> {
     }
 
     fn header(&mut self, line: &Line) {
-        if let Some(v) = scan::meta(line, b"LAYER_COUNT:") {
+        if let Some(v) = scan::meta(line, b"TARGET_MACHINE.NAME:") {
+            self.target_machine = Some(String::from_utf8_lossy(v).trim().to_string());
+        } else if let Some(v) = scan::meta(line, b"LAYER_COUNT:") {
             self.layer_count = field(line, v);
         } else if let Some(v) = scan::meta(line, b"FLAVOR:") {
             self.flavor = String::from_utf8_lossy(v).trim().to_string();
@@ -471,7 +507,13 @@ impl<'f> Reader<'f> {
                     let length = -step.extruded;
                     self.retraction = Some(Retraction { length, feed: state.feed, firmware: false });
                 } else if step.extruded > 0.0 && step.xy_given && self.outer_wall && self.last_layer.is_some() {
-                    self.outer_walls.push([step.from, step.to]);
+                    // An arc the firmware would refuse still ends where it says: take its chord.
+                    let path = step.path().unwrap_or_else(|_| vec![step.to]);
+                    let mut from = step.from;
+                    for to in path {
+                        self.outer_walls.push([from, to]);
+                        from = to;
+                    }
                 }
                 if self.want_first_z && step.z_given {
                     self.first_layer_z = Some(state.position.z);
@@ -528,6 +570,7 @@ impl<'f> Reader<'f> {
             outer_walls: self.outer_walls,
             prusa_stats: self.prusa_stats,
             external_perimeter_width: self.external_perimeter_width,
+            target_machine: self.target_machine,
         })
     }
 }
@@ -537,6 +580,34 @@ impl Mandrel {
     /// per-extruder list, the first.
     pub fn setting(&self, key: &str) -> Option<f64> {
         self.settings.get(key)?.split(',').next()?.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+    }
+
+    /// The build volume, where the file says it: PrusaSlicer's `bed_shape` and `max_print_height`,
+    /// Cura's saved machine settings, or a Griffin file's named machine.
+    pub fn bed(&self) -> Option<Bed> {
+        if let (Some(shape), Some(height)) = (self.settings.get("bed_shape"), self.setting("max_print_height")) {
+            let corners: Option<Vec<(f64, f64)>> = shape
+                .split(',')
+                .map(|c| {
+                    let (x, y) = c.split_once('x')?;
+                    Some((x.trim().parse().ok()?, y.trim().parse().ok()?))
+                })
+                .collect();
+            let corners = corners.filter(|c| !c.is_empty())?;
+            let fold =
+                |pick: fn(&(f64, f64)) -> f64, f: fn(f64, f64) -> f64, start| corners.iter().map(pick).fold(start, f);
+            let min = [fold(|c| c.0, f64::min, f64::INFINITY), fold(|c| c.1, f64::min, f64::INFINITY), 0.0];
+            let max = [fold(|c| c.0, f64::max, f64::NEG_INFINITY), fold(|c| c.1, f64::max, f64::NEG_INFINITY), height];
+            return Some(Bed { min, max, source: "the G-code's bed_shape and max_print_height" });
+        }
+        let size = ["machine_width", "machine_depth", "machine_height"].map(|k| self.setting(k));
+        if let [Some(w), Some(d), Some(h)] = size {
+            let centred = self.settings.get("machine_center_is_zero").is_some_and(|v| v == "True" || v == "true");
+            return Some(Bed::new([w, d, h], centred, "the G-code's machine settings"));
+        }
+        let name = self.target_machine.as_deref()?;
+        let (_, size) = GRIFFIN_MACHINES.iter().find(|(n, _)| *n == name)?;
+        Some(Bed::new(*size, false, "the Griffin header's target machine"))
     }
 
     pub fn defaults(&self) -> SlicerDefaults {
@@ -560,6 +631,34 @@ impl Mandrel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_bed_comes_from_what_the_file_says() {
+        let root = env!("CARGO_MANIFEST_DIR");
+        let prusa =
+            Mandrel::read(&std::fs::read(format!("{root}/tests/fixtures/saddle_prusa.gcode")).unwrap()).unwrap();
+        let bed = prusa.bed().unwrap();
+        assert_eq!((bed.min, bed.max), ([0.0; 3], [235.0, 235.0, 200.0]));
+        let cura = Mandrel::read(&std::fs::read(format!("{root}/examples/saddle.gcode")).unwrap()).unwrap();
+        assert_eq!(cura.bed(), None, "CuraEngine's command line says nothing of the machine");
+        let griffin = b";FLAVOR:Griffin\n;TARGET_MACHINE.NAME:Ultimaker S5\n;LAYER:0\nG1 X1 Y1 E1\n;TIME_ELAPSED:1\n";
+        let bed = Mandrel::read(griffin).unwrap().bed().unwrap();
+        assert_eq!(bed.max, [330.0, 240.0, 300.0]);
+        assert!(bed.contains(DVec3::new(330.0, 0.0, 300.0)) && !bed.contains(DVec3::new(330.1, 0.0, 1.0)));
+    }
+
+    #[test]
+    fn outer_walls_follow_arcs() {
+        // A wall arc about (10, 10) from (15, 10), counter-clockwise half way round to (5, 10).
+        let file = b";LAYER:0\n;TYPE:WALL-OUTER\nG0 X15 Y10 Z0.2\nG3 X5 Y10 I-5 J0 E1\n;TIME_ELAPSED:1\n";
+        let mandrel = Mandrel::read(file).unwrap();
+        assert!(mandrel.outer_walls.len() > 20, "{} chords", mandrel.outer_walls.len());
+        for [a, b] in &mandrel.outer_walls {
+            assert!((a.truncate().distance(glam::DVec2::splat(10.0)) - 5.0).abs() < 1e-9);
+            assert!(b.y >= 10.0 - 1e-9, "counter-clockwise from (15, 10) passes above the centre");
+        }
+        assert_eq!(mandrel.outer_walls.last().unwrap()[1], DVec3::new(5.0, 10.0, 0.2));
+    }
 
     #[test]
     fn skimming_reads_every_real_file_as_running_it_in_full_does() {

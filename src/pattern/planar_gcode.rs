@@ -3,7 +3,7 @@
 //! path; skirt and brim, and anything before the first layer marker, are not the design.
 
 use super::PatternError;
-use crate::gcode::machine::{Action, Arc, ArcCenter, MachineState, Move};
+use crate::gcode::machine::{Action, MachineState};
 use crate::gcode::scan;
 use glam::DVec3;
 
@@ -45,10 +45,7 @@ pub fn read(path: &str, bytes: &[u8], layer: Layer) -> Result<Vec<Vec<DVec3>>, P
                     close(&mut paths, &mut current);
                     current.push(m.from);
                 }
-                match m.arc {
-                    Some(arc) => current.extend(flatten_arc(&m, arc).map_err(|e| problem(Some(i + 1), e))?),
-                    None => current.push(m.to),
-                }
+                current.extend(m.path().map_err(|e| problem(Some(i + 1), e))?);
             }
             // A travel, retraction, change of height or excluded move ends the path; comments
             // and settings do not.
@@ -76,50 +73,6 @@ pub fn read(path: &str, bytes: &[u8], layer: Layer) -> Result<Vec<Vec<DVec3>>, P
             Ok(paths.into_iter().filter(|p| p[0].z == z).collect())
         }
     }
-}
-
-/// The largest gap between an arc and its chords, in mm.
-const ARC_TOLERANCE_MM: f64 = 0.005;
-
-/// The points after the start of a `G2`/`G3` in the plane, as chords within the tolerance.
-fn flatten_arc(m: &Move, arc: Arc) -> Result<Vec<DVec3>, String> {
-    let (from, to) = (m.from.truncate(), m.to.truncate());
-    let center = match arc.center {
-        ArcCenter::Offset(offset) => from + offset,
-        ArcCenter::Radius(r) => {
-            let chord = to - from;
-            let half = chord.length() / 2.0;
-            if half == 0.0 || r.abs() < half - 1e-9 {
-                return Err(format!("the arc's radius {r} cannot span its chord of {:.4} mm", 2.0 * half));
-            }
-            let rise = (r * r - half * half).max(0.0).sqrt();
-            // Marlin's convention: a positive R takes the shorter arc.
-            let left = chord.perp() / (2.0 * half);
-            let side = if arc.clockwise == (r > 0.0) { -1.0 } else { 1.0 };
-            (from + to) / 2.0 + left * rise * side
-        }
-    };
-    let radius = from.distance(center);
-    if !(radius > 0.0 && radius.is_finite()) {
-        return Err("the arc has no radius".into());
-    }
-    let (a0, a1) = ((from - center).to_angle(), (to - center).to_angle());
-    let tau = std::f64::consts::TAU;
-    let mut sweep = if arc.clockwise { -(a0 - a1).rem_euclid(tau) } else { (a1 - a0).rem_euclid(tau) };
-    if sweep == 0.0 {
-        sweep = if arc.clockwise { -tau } else { tau }; // a full circle
-    }
-    let step = 2.0 * (1.0 - (ARC_TOLERANCE_MM / radius).min(1.0)).acos();
-    let n = ((sweep.abs() / step).ceil() as usize).clamp(1, 100_000);
-    let mut points: Vec<DVec3> = (1..n)
-        .map(|k| {
-            let t = k as f64 / n as f64;
-            let p = center + glam::DVec2::from_angle(a0 + sweep * t) * radius;
-            p.extend(m.from.z + (m.to.z - m.from.z) * t)
-        })
-        .collect();
-    points.push(m.to);
-    Ok(points)
 }
 
 fn is_layer_marker(text: &[u8]) -> bool {
