@@ -31,14 +31,14 @@ fn mesh_stages(c: &mut Criterion) {
     group.throughput(Throughput::Elements(path.len() as u64));
     for (name, points) in [("path order", &path), ("random order", &random)] {
         group.bench_with_input(BenchmarkId::new("project", name), points, |b, points| {
-            b.iter(|| project(&[points.clone()], &index, 1e9).unwrap())
+            b.iter(|| project(std::slice::from_ref(points), &index, 1e9).unwrap())
         });
     }
     group.finish();
     let mut group = c.benchmark_group("baseline: the paper's brute force, 100k triangles");
     group.sample_size(10);
     group.throughput(Throughput::Elements(16));
-    group.bench_function("16 points", |b| b.iter(|| path[..16].iter().map(|q| brute_force_z(&mesh, *q)).count()));
+    group.bench_function("16 points", |b| b.iter(|| path[..16].iter().map(|q| black_box(brute_force_z(&mesh, *q))).last()));
     group.finish();
 }
 
