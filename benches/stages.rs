@@ -38,7 +38,9 @@ fn mesh_stages(c: &mut Criterion) {
     let mut group = c.benchmark_group("baseline: the paper's brute force, 100k triangles");
     group.sample_size(10);
     group.throughput(Throughput::Elements(16));
-    group.bench_function("16 points", |b| b.iter(|| path[..16].iter().map(|q| black_box(brute_force_z(&mesh, *q))).last()));
+    group.bench_function("16 points", |b| {
+        b.iter(|| path[..16].iter().map(|q| brute_force_z(&mesh, *q).unwrap_or(0.0)).sum::<f64>())
+    });
     group.finish();
 }
 
