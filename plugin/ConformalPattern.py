@@ -36,7 +36,7 @@ class ConformalPattern(Script):
                 "pattern":
                 {
                     "label": "Pattern",
-                    "description": "What to drape over the part, as NAME:key=value,... for example hilbert:order=4,size=24, hexagonal:cell=4 or svg:file=/path/track.svg. `conformal patterns` lists them all.",
+                    "description": "What to drape over the part, as NAME:key=value,... for example hilbert:order=4,size=20, hexagonal:cell=4 or svg:file=/path/track.svg. `conformal patterns` lists them all.",
                     "type": "str",
                     "default_value": "hilbert:order=4"
                 },

@@ -28,6 +28,8 @@ pub enum Error {
         position[0], position[1], position[2], bed.min[0], bed.max[0], bed.min[1], bed.max[1], bed.min[2], bed.max[2], bed.source
     )]
     OutsideBed { position: [f64; 3], bed: Bed },
+    #[error("{0}")]
+    Collision(String),
     #[error(transparent)]
     Frame(#[from] FrameError),
     #[error("{0}")]

@@ -6,7 +6,7 @@ use common::*;
 #[test]
 fn hilbert_on_the_default_placed_saddle_prints_the_mandrel_then_the_pattern_one_layer_above() {
     let stl = repo(SADDLE_STL);
-    let output = run_filter(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=24"], SADDLE_GCODE);
+    let output = run_filter(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20"], SADDLE_GCODE);
     let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
     check_combined(&input, &output, &Oracle::load(SADDLE_STL), &CURA_DEFAULTS);
 }
@@ -62,7 +62,7 @@ fn three_layers_through_stdin_and_stdout() {
 fn a_mesh_moved_in_the_slicer_is_found_without_an_offset() {
     let stl = repo(SADDLE_STL);
     let gcode = "tests/fixtures/saddle_moved.gcode";
-    let (output, report) = report_of(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=24"], gcode);
+    let (output, report) = report_of(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20"], gcode);
     assert_eq!(report["offset_source"], "detected");
     let offset: Vec<f64> = report["offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     assert!(offset.iter().zip([137.5, 107.5, 0.0]).all(|(a, b)| (a - b).abs() < 1e-6), "{offset:?}");
@@ -123,8 +123,11 @@ fn header_value(text: &str, key: &str) -> f64 {
 fn real_header_values_are_brought_up_to_date_and_settings_pass_through() {
     let gcode = "tests/fixtures/saddle_cura_gui_like.gcode";
     let stl = repo(SADDLE_STL);
-    // Wide enough to reach the saddle's high edges, so the pattern tops the mandrel's MAXZ.
-    let (output, report) = report_of(&["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=29"], gcode);
+    // Wide enough to reach the saddle's high edges, so the pattern tops the mandrel's MAXZ; there
+    // the default head meets the ridges, which a warning allows.
+    let args = ["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=29", "--on-collision", "warn"];
+    let (output, report) = report_of(&args, gcode);
+    assert!(report["collision_count"].as_u64().unwrap() > 0, "the rims are in the head's way");
     let input = std::fs::read_to_string(repo(gcode)).unwrap();
     check_combined(&input, &output, &Oracle::load(SADDLE_STL), &CURA_DEFAULTS);
     let seconds = report["print_time_s"].as_f64().unwrap();
@@ -208,9 +211,9 @@ fn several_patterns_print_in_the_given_order_in_the_same_layers() {
             "--mesh",
             stl.to_str().unwrap(),
             "--pattern",
-            "hilbert:order=3,size=8,center=110,110",
+            "hilbert:order=3,size=8,center=113,113",
             "--pattern",
-            "hilbert:order=2,size=8,center=125,125,rotate=45",
+            "hilbert:order=2,size=8,center=122,122,rotate=45",
             "--layers",
             "2",
             "--order",
@@ -222,14 +225,15 @@ fn several_patterns_print_in_the_given_order_in_the_same_layers() {
     assert_eq!(report["patterns"].as_array().unwrap().len(), 2);
     let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
     check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { layers: 2, ..CURA_DEFAULTS });
-    // Layer 1 prints the first pattern first, around (110, 110); layer 2 runs it all backwards.
+    // Layer 1 prints the first pattern first, around (113, 113); layer 2 runs it all backwards.
     let firsts: Vec<[f64; 3]> = output
         .split(";LAYER:")
         .skip_while(|chunk| !chunk.starts_with("68"))
         .map(|chunk| moves(chunk).into_iter().find(|m| m.extrudes()).unwrap().to)
         .collect();
-    assert!(firsts[0][0] < 115.0 && firsts[0][1] < 115.0, "{:?}", firsts[0]);
-    assert!(firsts[1][0] > 120.0 && firsts[1][1] > 120.0, "{:?}", firsts[1]);
+    let near = |p: [f64; 3], c: f64| (p[0] - c).hypot(p[1] - c) < 6.0;
+    assert!(near(firsts[0], 113.0), "{:?}", firsts[0]);
+    assert!(near(firsts[1], 122.0), "{:?}", firsts[1]);
 }
 
 #[test]
@@ -238,7 +242,7 @@ fn the_report_and_verbose_line_split_the_time_into_stages() {
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("r.json");
     let out = conformal()
-        .args(["-v", "--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4", "--report"])
+        .args(["-v", "--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20", "--report"])
         .arg(&report)
         .arg(repo(SADDLE_GCODE))
         .output()

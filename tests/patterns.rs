@@ -148,6 +148,10 @@ fn printed(patterns: &[&str], extra: &[&str]) -> (Vec<Vec<Vec<[f64; 2]>>>, serde
     (flat, report)
 }
 
+/// These drawings reach the saddle's low rims, where the default head's cylinder meets the high
+/// ridges beside them; what is tested here is where the paths go, so that is allowed.
+const RIMS: &[&str] = &["--on-collision", "warn"];
+
 /// Points are written with 3 decimals.
 const WRITTEN: f64 = 1.5e-3;
 
@@ -177,7 +181,7 @@ fn an_inkscape_drawing_prints_as_drawn_in_bed_millimetres() {
     // a polyline. In bed coordinates, y up: (x_svg + 1, 235 − (y_svg − 1)).
     for file in ["tests/fixtures/inkscape.svg", "tests/fixtures/inkscape_plain.svg"] {
         let spec = format!("svg:file={},keep=true", repo(file).display());
-        let (layers, _) = printed(&[&spec], &[]);
+        let (layers, _) = printed(&[&spec], RIMS);
         let paths = &layers[0];
         assert_eq!(paths.len(), 3, "{file}: rect, circle, polyline");
         let rect = vec![[108.0, 114.0], [116.0, 114.0], [116.0, 108.0], [108.0, 108.0], [108.0, 114.0]];
@@ -224,7 +228,7 @@ fn a_kicad_plot_prints_its_track_joined_into_one_run_without_retractions() {
     ];
     let bed: Vec<[f64; 2]> = BOARD.iter().map(|p| [p[0], 210.0072 - p[1]]).collect();
     let spec = format!("svg:file={},keep=true", repo("tests/fixtures/kicad_tracks.svg").display());
-    let (layers, report) = printed(&[&spec], &[]);
+    let (layers, report) = printed(&[&spec], RIMS);
     // Ordered end to start, the nine segments print as one run, the whole track: one travel, from
     // the mandrel.
     assert_prints_the_paths(&[bed], &layers[0], WRITTEN);
@@ -276,7 +280,7 @@ fn planar_slices_print_their_first_layer_extrusions_where_they_are() {
         let file = repo(file);
         let sources = first_layer_paths(&std::fs::read_to_string(&file).unwrap(), marker, skirt);
         assert!(sources.len() >= 10, "{} paths", sources.len());
-        let (layers, report) = printed(&[&format!("gcode:file={},keep=true", file.display())], &[]);
+        let (layers, report) = printed(&[&format!("gcode:file={},keep=true", file.display())], RIMS);
         assert_eq!(report["missed"], 0);
         assert_prints_the_paths(&sources, &layers[0], WRITTEN);
     }

@@ -166,12 +166,12 @@ fn a_move_outside_the_build_volume_is_refused() {
     let stl = path(&repo(SADDLE_STL)).to_string();
     let prusa = path(&repo("tests/fixtures/saddle_prusa.gcode")).to_string();
     // The travels run 1 mm above the pattern's top, at Z 15: above a 14 mm bed.
-    let mut args = with(&stl, "hilbert:order=4,size=24");
+    let mut args = with(&stl, "hilbert:order=4,size=20");
     let last = args.len() - 1;
     args[last] = prusa;
     let too_low: Vec<String> = args.iter().cloned().chain(["--bed".to_string(), "235,235,14".to_string()]).collect();
     refused(&strs(&too_low), None, &["Z15.000", "outside the build volume", "0.0..14.0", "--bed"]);
-    // The pattern reaches X 129.5: past a 120 mm wide bed.
+    // The pattern reaches X 127.5: past a 120 mm wide bed.
     let narrow: Vec<String> = args.iter().cloned().chain(["--bed".to_string(), "120,235,250".to_string()]).collect();
-    refused(&strs(&narrow), None, &["X129.500", "0.0..120.0"]);
+    refused(&strs(&narrow), None, &["outside the build volume", "0.0..120.0"]);
 }

@@ -29,7 +29,7 @@ fn through_cura(gcode: &str, pattern: &str, layers: u32) -> (String, Vec<String>
 
 #[test]
 fn the_cura_script_joins_into_a_file_that_passes_the_filters_checks_with_its_layers_as_elements() {
-    let (output, firsts) = through_cura(SADDLE_GCODE, "hilbert:order=4,size=24", 2);
+    let (output, firsts) = through_cura(SADDLE_GCODE, "hilbert:order=4,size=20", 2);
     let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
     check_combined(&input, &output, &Oracle::load(SADDLE_STL), &Expect { layers: 2, ..CURA_DEFAULTS });
     // Header, start code, 68 mandrel layers, the 2 new ones, the final retraction, the end code.
@@ -47,7 +47,7 @@ fn prusa_copy(dir: &tempfile::TempDir) -> std::path::PathBuf {
 /// PrusaSlicer runs `conformal --in-place ... FILE` with its settings as SLIC3R_* variables.
 fn in_place(file: &std::path::Path, mesh: &str, extra: &[&str]) -> std::process::Output {
     conformal()
-        .args(["--in-place", "--mesh", repo(mesh).to_str().unwrap(), "--pattern", "hilbert:order=4,size=24"])
+        .args(["--in-place", "--mesh", repo(mesh).to_str().unwrap(), "--pattern", "hilbert:order=4,size=20"])
         .args(extra)
         .arg(file)
         .env("SLIC3R_LAYER_HEIGHT", "0.2")

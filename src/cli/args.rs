@@ -1,4 +1,5 @@
 use clap::{Args, Parser};
+use conformal::projection::head::Head;
 use conformal::projection::{LayerStrategy, PathOrder};
 use glam::DVec3;
 use std::path::PathBuf;
@@ -91,6 +92,19 @@ pub struct FilterArgs {
     /// G-code's outer walls when not given.
     #[arg(long, value_name = "DX,DY,DZ", value_parser = vec3, allow_hyphen_values = true)]
     pub offset: Option<DVec3>,
+    /// The print head, as CONE_DEG,CONE_HEIGHT,RADIUS,HEIGHT: a cone of that half-angle from the
+    /// tip up to CONE_HEIGHT, then a cylinder of RADIUS up to HEIGHT above the tip (README: values
+    /// for common hotends).
+    #[arg(long, value_name = "DEG,MM,MM,MM", default_value = "45,5,12,20", value_parser = str::parse::<Head>)]
+    pub head: Head,
+    /// The steepest surface slope the pattern may go over [default: what the head's cone clears,
+    /// 90° less its half-angle].
+    #[arg(long, value_name = "DEG")]
+    pub max_slope: Option<f64>,
+    /// What to do where the head would meet the mandrel or a slope is too steep: refuse the job
+    /// (error), leave those points out and split the paths there (skip), or say so and go on (warn).
+    #[arg(long, value_enum, default_value_t = OnCollision::Error)]
+    pub on_collision: OnCollision,
     /// The build volume W,D,H in mm from the origin, when the G-code does not say it (PrusaSlicer's
     /// bed_shape and max_print_height, Cura's machine settings, Griffin's machine name); every new
     /// move must lie inside it.
@@ -131,6 +145,13 @@ pub struct FilterArgs {
 pub struct ProjectArgs {
     #[command(flatten)]
     pub projection: Projection,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnCollision {
+    Error,
+    Skip,
+    Warn,
 }
 
 /// List the patterns, with their parameters, units and defaults.

@@ -1,10 +1,11 @@
 //! The filter: mandrel G-code in, mandrel plus conformal layers out.
 
 use super::args::FilterArgs;
+use super::args::OnCollision;
 use super::cast::Caster;
 use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
 use super::output::{write_file_with, write_output};
-use super::report::{MandrelReport, Report, Timings};
+use super::report::{CollisionReport, MandrelReport, Report, Timings};
 use super::slic3r_env;
 use conformal::Error;
 use conformal::gcode::Mandrel;
@@ -13,12 +14,16 @@ use conformal::gcode::mandrel::Bed;
 use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::{Footprint, Pattern};
+use conformal::projection::head::{self, SlopeStats};
 use conformal::projection::{Course, LayerPlan, MAX_POINTS, stack_layers};
 use glam::{DVec2, DVec3};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 use std::time::Instant;
+
+/// Collisions listed in the report; the count covers them all.
+const MAX_LISTED: usize = 10_000;
 
 /// Travels between paths run this far above the highest point of the mandrel and the pattern.
 const TRAVEL_CLEARANCE_MM: f64 = 1.0;
@@ -52,7 +57,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         return Err(Error::Usage("give at least one --pattern SPEC (`conformal patterns` lists them)".into()));
     }
     let started = Instant::now();
-    let mut job = prepare(args)?;
+    let mut job = prepare(args, args.on_collision)?;
     let combined = job.combined.as_ref().expect("patterns were given");
     let t = &mut job.report.timings;
     Timings::time(&mut t.write_s, || write_combined(target, args.input.as_deref(), &job.file, combined))?;
@@ -94,7 +99,7 @@ fn write_combined(target: Option<&Path>, input: Option<&Path>, file: &[u8], comb
 }
 
 /// Reads, places, projects, orders and assembles; writes nothing.
-pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
+pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Error> {
     let started = Instant::now();
     let p = &args.projection;
     let patterns = parse_patterns(&p.pattern)?;
@@ -187,10 +192,66 @@ pub fn prepare(args: &FilterArgs) -> Result<Job, Error> {
         n => args.layer_strategy.plan(args.layers as usize, n),
     };
     let mut sources = Vec::with_capacity(plan.sources.len());
+    let max_slope = args.max_slope.unwrap_or(args.head.max_slope_deg());
+    let mut problems: Vec<CollisionReport> = Vec::new();
+    let mut problem_count = 0;
+    let mut slope: Option<SlopeStats> = None;
     for source in &plan.sources {
         let chosen: Vec<&Pattern> = source.patterns.iter().map(|&i| &patterns[i]).collect();
-        sources.push(caster.cast(&chosen, source.turn_deg, &mut report)?);
+        let runs = caster.cast(&chosen, source.turn_deg, &mut report)?;
+        let (found, stats) = head::check(&runs, &index, &mesh, &frame, &args.head, max_slope, layer_height);
+        slope = Some(match slope {
+            None => stats,
+            Some(s) => {
+                SlopeStats { max_deg: s.max_deg.max(stats.max_deg), over_limit: s.over_limit + stats.over_limit, ..s }
+            }
+        });
+        problem_count += found.len();
+        problems.extend(found.iter().take(MAX_LISTED.saturating_sub(problems.len())).map(|p| CollisionReport {
+            position: (p.tip + offset).to_array(),
+            depth_mm: p.intrusion.map_or(0.0, |(d, _)| d),
+            part: p.intrusion.map_or("slope", |(_, part)| part),
+            slope_deg: p.slope_deg,
+        }));
+        let runs = if on_collision == OnCollision::Skip { head::without(runs, &found) } else { runs };
+        if runs.is_empty() && !found.is_empty() {
+            return Err(Error::Collision("every point of the pattern meets the head or too steep a slope; nothing is left to print (see --head, --max-slope)".to_string()));
+        }
+        sources.push(runs);
     }
+    report.head = Some(args.head);
+    report.slope = slope;
+    report.collision_count = problem_count;
+    if problem_count > 0 {
+        let worst = problems.iter().max_by(|a, b| a.depth_mm.total_cmp(&b.depth_mm)).expect("problems were found");
+        let [x, y, z] = worst.position;
+        let what = if worst.depth_mm > 0.0 {
+            format!(
+                "the mandrel reaches {:.2} mm into the head's {} with the nozzle at X{x:.3} Y{y:.3} Z{z:.3}",
+                worst.depth_mm, worst.part
+            )
+        } else {
+            format!("a slope of {:.1}° at X{x:.3} Y{y:.3} Z{z:.3}", worst.slope_deg)
+        };
+        let steep = slope.map_or(0, |s| s.over_limit);
+        let summary = format!(
+            "{problem_count} points of the pattern would put the head into the mandrel or over a slope steeper than {max_slope}° ({steep} of them for the slope); the worst: {what}. {}",
+            match &p.report {
+                Some(path) => format!("The full list is in the report, {}.", path.display()),
+                None => "--report FILE lists them all.".to_string(),
+            }
+        );
+        match on_collision {
+            OnCollision::Error => {
+                return Err(Error::Collision(format!(
+                    "{summary} Change the pattern or the head model (--head, --max-slope), or use --on-collision skip to leave those points out"
+                )));
+            }
+            OnCollision::Warn => eprintln!("conformal: warning: {summary}"),
+            OnCollision::Skip => eprintln!("conformal: left out: {summary}"),
+        }
+    }
+    report.collisions = problems;
     report.patterns = patterns.iter().map(|p| p.spec().to_string()).collect();
     let positions: f64 = plan
         .courses

@@ -1,7 +1,7 @@
 //! `conformal inspect`: what the filter would do with these arguments, computed the same way and
 //! said in words, with nothing written but the optional report.
 
-use super::args::FilterArgs;
+use super::args::{FilterArgs, OnCollision};
 use super::filter::prepare;
 use super::inputs::display;
 use super::output::write_output;
@@ -12,7 +12,9 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     if args.in_place || args.projection.output.is_some() {
         return Err(Error::Usage("inspect writes no G-code: it takes neither --in-place nor --output".into()));
     }
-    let job = prepare(args)?;
+    // Inspecting is for finding problems: collisions are reported, not refused (unless skipped).
+    let mode = if args.on_collision == OnCollision::Skip { OnCollision::Skip } else { OnCollision::Warn };
+    let job = prepare(args, mode)?;
     let (r, m, s) = (&job.report, &job.mandrel, &job.settings);
     let mut out = String::new();
     let mut say = |label: &str, text: String| {
@@ -68,6 +70,21 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     }
     if !r.patterns.is_empty() {
         say("points", format!("{} cast, {} missed the mesh, {} paths printed", r.points, r.missed, r.paths));
+    }
+    if let (Some(head), Some(slope)) = (r.head, r.slope) {
+        say(
+            "head",
+            format!(
+                "cone {}° to {} mm, then {} mm of radius to {} mm: {} points meet the mandrel or too steep a slope; slopes up to {:.1}° (limit {:.1}°)",
+                head.cone_deg,
+                head.cone_height,
+                head.radius,
+                head.height,
+                r.collision_count,
+                slope.max_deg,
+                slope.limit_deg
+            ),
+        );
     }
     if let (Some(layers), Some(extrusions), Some(filament), Some(time)) =
         (r.layers, r.extrusions, r.filament_mm, r.print_time_s)

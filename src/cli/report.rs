@@ -29,6 +29,13 @@ pub struct Report {
     /// Between the paths in the order the patterns give them, for comparison.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub naive_travel: Option<Travel>,
+    /// Points where the head would meet the mandrel or the slope is too steep (the first 10,000).
+    pub collisions: Vec<CollisionReport>,
+    pub collision_count: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub slope: Option<conformal::projection::head::SlopeStats>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub head: Option<conformal::projection::head::Head>,
     /// The build volume every new move was checked against, if known.
     pub bed: Option<conformal::gcode::mandrel::Bed>,
     pub offset: [f64; 3],
@@ -114,4 +121,14 @@ impl MandrelReport {
             insertion_line: memchr::memchr_iter(b'\n', &file[..mandrel.insertion]).count() + 1,
         }
     }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CollisionReport {
+    /// The nozzle tip at the first conformal layer, in bed coordinates.
+    pub position: [f64; 3],
+    /// How far the mandrel reaches into the head (0 when only the slope is too steep).
+    pub depth_mm: f64,
+    pub part: &'static str,
+    pub slope_deg: f64,
 }

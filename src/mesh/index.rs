@@ -49,6 +49,9 @@ struct Flat {
 }
 
 struct Grid {
+    /// Per level (0: the cells; each next level halves both sides), the least depth of anything
+    /// in each node, row-major: the highest point of the mesh there, for the head's clearance check.
+    highest: Vec<Level>,
     origin: DVec2,
     far: DVec2,
     cell: f64,
@@ -62,6 +65,14 @@ struct Grid {
 }
 
 const TILE: usize = 8;
+
+struct Level {
+    nx: usize,
+    ny: usize,
+    /// Cells of level 0 per side of a node.
+    span: usize,
+    min_depth: Vec<f64>,
+}
 
 fn coord(p: DVec2) -> Coord<f64> {
     Coord { x: p.x, y: p.y }
@@ -139,6 +150,50 @@ impl<'m> PlanarIndex<'m> {
         Some((pa * wa + pb * wb + pc * wc) / sum)
     }
 
+    /// Calls `visit` with each triangle that may hold a point above the head's lower envelope
+    /// around `q`: at plane distance r from q, higher (against the rays) than `tip_depth` less
+    /// `envelope(r)`, for r up to `reach`. `envelope` must not decrease with r. Whole regions are
+    /// passed over where even their highest point, at their nearest, stays below it, so the cost
+    /// follows the mandrel near the head, not the mesh's size.
+    pub fn triangles_above(
+        &self,
+        q: DVec2,
+        tip_depth: f64,
+        reach: f64,
+        envelope: impl Fn(f64) -> f64,
+        mut visit: impl FnMut(u32),
+    ) {
+        let g = &self.grid;
+        let top = g.highest.len() - 1;
+        let mut stack = vec![(top, 0usize, 0usize)];
+        while let Some((level, x, y)) = stack.pop() {
+            let l = &g.highest[level];
+            let min_depth = l.min_depth[y * l.nx + x];
+            if !min_depth.is_finite() {
+                continue;
+            }
+            let lo = g.origin + DVec2::new((x * l.span) as f64, (y * l.span) as f64) * g.cell;
+            let hi = lo + DVec2::splat(l.span as f64 * g.cell);
+            let nearest = q.clamp(lo, hi).distance(q);
+            if nearest > reach || tip_depth - min_depth <= envelope(nearest) {
+                continue;
+            }
+            if level == 0 {
+                for &id in g.cell(x, y) {
+                    visit(id);
+                }
+                continue;
+            }
+            let below = &g.highest[level - 1];
+            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let (cx, cy) = (2 * x + dx, 2 * y + dy);
+                if cx < below.nx && cy < below.ny {
+                    stack.push((level - 1, cx, cy));
+                }
+            }
+        }
+    }
+
     /// The distance from `p` to the nearest facet, if one lies within `radius`.
     ///
     /// The search box grows from a few cells, doubling until it holds a facet nearer than its
@@ -180,7 +235,7 @@ impl Grid {
         let cell = (extent.x * extent.y / flat.len().max(1) as f64).sqrt().max(extent.max_element() / 8192.0);
         let tiles = |length: f64| ((length / cell).ceil() as usize).clamp(1, 8192).div_ceil(TILE) * TILE;
         let (nx, ny) = (tiles(extent.x), tiles(extent.y));
-        Grid { origin: lo, far: hi, cell, nx, ny, starts: Vec::new(), ids: Vec::new() }
+        Grid { highest: Vec::new(), origin: lo, far: hi, cell, nx, ny, starts: Vec::new(), ids: Vec::new() }
     }
 
     /// Files every record in each cell its box touches, least deep first.
@@ -227,6 +282,36 @@ impl Grid {
         });
         self.starts = counts;
         self.ids = ids;
+        self.build_pyramid(flat);
+    }
+
+    fn build_pyramid(&mut self, flat: &[Flat]) {
+        let mut level = Level { nx: self.nx, ny: self.ny, span: 1, min_depth: vec![f64::INFINITY; self.nx * self.ny] };
+        for cy in 0..self.ny {
+            for cx in 0..self.nx {
+                // Sorted least deep first: the first entry is the cell's highest.
+                if let Some(&id) = self.cell(cx, cy).first() {
+                    level.min_depth[cy * self.nx + cx] = flat[id as usize].min_depth;
+                }
+            }
+        }
+        loop {
+            let (nx, ny) = (level.nx.div_ceil(2), level.ny.div_ceil(2));
+            let mut up = Level { nx, ny, span: level.span * 2, min_depth: vec![f64::INFINITY; nx * ny] };
+            for y in 0..level.ny {
+                for x in 0..level.nx {
+                    let slot = &mut up.min_depth[(y / 2) * nx + x / 2];
+                    *slot = slot.min(level.min_depth[y * level.nx + x]);
+                }
+            }
+            let done = nx == 1 && ny == 1;
+            self.highest.push(level);
+            if done {
+                self.highest.push(up);
+                break;
+            }
+            level = up;
+        }
     }
 
     /// Tile by tile, row-major inside a tile.

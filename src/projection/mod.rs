@@ -1,6 +1,7 @@
 //! From 2-D paths to nozzle positions: subdivide, cast onto the mesh, split at misses, choose
 //! what each layer prints, order the paths, stack the layers.
 
+pub mod head;
 mod layers;
 mod order;
 mod project;

@@ -1,0 +1,259 @@
+//! The print head as a solid of revolution around the nozzle, and whether the mandrel reaches
+//! into it anywhere the pattern takes the nozzle.
+//!
+//! The head is a cone from the tip (half-angle `cone_deg`, `cone_height` tall), then a cylinder
+//! (`radius`, up to `height` above the tip) for the heater block and fan duct. It is taken to
+//! reach on upward past its top, as the carriage does. A mandrel point at plane distance r from
+//! the nozzle's axis and h above the tip is inside when h exceeds the head's underside there.
+
+use crate::mesh::{Frame, Hit, Mesh, PlanarIndex};
+use glam::{DVec2, DVec3};
+use std::str::FromStr;
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Head {
+    pub cone_deg: f64,
+    pub cone_height: f64,
+    pub radius: f64,
+    pub height: f64,
+}
+
+impl Default for Head {
+    /// A conservative generic hotend: a 45° cone to 5 mm, then 12 mm of radius to 20 mm.
+    fn default() -> Self {
+        Head { cone_deg: 45.0, cone_height: 5.0, radius: 12.0, height: 20.0 }
+    }
+}
+
+impl FromStr for Head {
+    type Err = String;
+
+    /// `CONE_DEG,CONE_HEIGHT,RADIUS,HEIGHT`, e.g. `45,5,12,20`.
+    fn from_str(text: &str) -> Result<Self, String> {
+        let v: Vec<f64> = text.split(',').map(|t| t.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| {
+            format!("expected CONE_DEG,CONE_HEIGHT,RADIUS,HEIGHT in degrees and mm, like 45,5,12,20, not `{text}`")
+        })?;
+        let [cone_deg, cone_height, radius, height] = v[..] else {
+            return Err(format!("expected four numbers CONE_DEG,CONE_HEIGHT,RADIUS,HEIGHT, not `{text}`"));
+        };
+        let head = Head { cone_deg, cone_height, radius, height };
+        let cone_top = cone_height * cone_deg.to_radians().tan();
+        if !(cone_deg > 0.0 && cone_deg < 90.0 && cone_height > 0.0 && height >= cone_height && radius >= cone_top) {
+            return Err(format!(
+                "a head needs a cone angle above 0° and below 90°, a positive cone height, a height no lower \\
+                 than the cone's, and a radius no smaller than the cone's top ({cone_top:.2} mm): `{text}`"
+            ));
+        }
+        Ok(head)
+    }
+}
+
+impl Head {
+    /// How high the head's underside is at plane distance r from its axis; infinite past it.
+    pub fn floor(&self, r: f64) -> f64 {
+        let tan = self.cone_deg.to_radians().tan();
+        if r <= self.cone_height * tan {
+            r / tan
+        } else if r <= self.radius {
+            self.cone_height
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    fn part(&self, r: f64) -> &'static str {
+        if r <= self.cone_height * self.cone_deg.to_radians().tan() { "cone" } else { "cylinder" }
+    }
+
+    /// The steepest surface the cone clears: beyond it, the mandrel rises into the cone.
+    pub fn max_slope_deg(&self) -> f64 {
+        90.0 - self.cone_deg
+    }
+}
+
+/// How far the mandrel reaches into the head with the nozzle's tip at `tip` (mesh coordinates),
+/// and into which part; `None` when it stays clear.
+pub fn intrusion(
+    index: &PlanarIndex,
+    mesh: &Mesh,
+    frame: &Frame,
+    head: &Head,
+    tip: DVec3,
+) -> Option<(f64, &'static str)> {
+    let q = frame.to_plane(tip);
+    let tip_depth = frame.depth(tip);
+    let mut worst: Option<(f64, &'static str)> = None;
+    index.triangles_above(
+        q,
+        tip_depth,
+        head.radius,
+        |r| head.floor(r),
+        |id| {
+            let corners = mesh.triangles[id as usize].corners();
+            for p in samples(frame, &corners, q, head.radius) {
+                let r = frame.to_plane(p).distance(q);
+                let above = tip_depth - frame.depth(p) - head.floor(r);
+                // A micrometre's grace: the surface under the tip itself touches the cone's point.
+                if above > 1e-3 && worst.is_none_or(|(w, _)| above > w) {
+                    worst = Some((above, head.part(r)));
+                }
+            }
+        },
+    );
+    worst
+}
+
+/// Points of a triangle where the mandrel may reach highest into the head around `q`.
+///
+/// Over a flat facet, height above the tip less the cone's underside is concave, so its maximum
+/// lies at the point nearest `q`, at a corner, or uphill from `q` where the facet rises faster
+/// than the cone: the points of the facet nearest to steps uphill from `q` cover those.
+fn samples(frame: &Frame, corners: &[DVec3; 3], q: DVec2, reach: f64) -> impl Iterator<Item = DVec3> {
+    let plane = corners.map(|p| frame.to_plane(p));
+    let height = corners.map(|p| -frame.depth(p));
+    let (e1, e2) = (plane[1] - plane[0], plane[2] - plane[0]);
+    let det = e1.perp_dot(e2);
+    let uphill = if det.abs() > 1e-300 {
+        let (h1, h2) = (height[1] - height[0], height[2] - height[0]);
+        // The height's gradient in the plane: g·e1 = h1, g·e2 = h2.
+        DVec2::new(h1 * e2.y - h2 * e1.y, h2 * e1.x - h1 * e2.x) / det
+    } else {
+        DVec2::ZERO
+    };
+    let direction = uphill.normalize_or_zero();
+    const STEPS: [f64; 12] = [0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.5, 8.5, 12.0];
+    let scale = reach / 12.0;
+    let corners = *corners;
+    corners
+        .into_iter()
+        .chain(STEPS.into_iter().map(move |t| nearest_in_plane(frame, &corners, q + direction * (t * scale))))
+}
+
+/// The point of a triangle nearest to plane point `q` as the plane sees it, on the triangle.
+fn nearest_in_plane(frame: &Frame, corners: &[DVec3; 3], q: DVec2) -> DVec3 {
+    let [a, b, c] = corners.map(|p| frame.to_plane(p));
+    let flat = crate::mesh::Triangle([a, b, c].map(|p| glam::Vec3::new(p.x as f32, p.y as f32, 0.0)));
+    let near = flat.closest_point(DVec3::new(q.x, q.y, 0.0)).truncate();
+    // Barycentric weights of `near` in the plane, applied to the corners in space.
+    let area = (b - a).perp_dot(c - a);
+    if area.abs() < 1e-300 {
+        return corners[0];
+    }
+    let wb = (near - a).perp_dot(c - a) / area;
+    let wc = (b - a).perp_dot(near - a) / area;
+    corners[0] * (1.0 - wb - wc) + corners[1] * wb + corners[2] * wc
+}
+
+/// The surface's slope at a hit, in degrees from level (level being across the rays).
+pub fn slope_deg(hit: &Hit, frame: &Frame) -> f64 {
+    hit.normal.dot(-frame.dir).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_head_has_a_cone_then_a_cylinder() {
+        let head = Head::default();
+        assert!((head.floor(2.0) - 2.0).abs() < 1e-12, "45°: as high as far");
+        assert_eq!(head.floor(8.0), 5.0);
+        assert_eq!(head.floor(12.5), f64::INFINITY);
+        assert_eq!(head.max_slope_deg(), 45.0);
+        assert_eq!("30,4,10,25".parse::<Head>().unwrap().cone_height, 4.0);
+        assert!("45,5,2,20".parse::<Head>().is_err(), "a cylinder narrower than the cone's top");
+        assert!("45,5".parse::<Head>().is_err());
+    }
+}
+
+/// What the head would meet at one point of the pattern: the mandrel inside it, or a surface
+/// steeper than allowed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Problem {
+    pub run: usize,
+    pub point: usize,
+    /// The nozzle tip, in mesh coordinates, at the first conformal layer (the lowest, the worst).
+    pub tip: DVec3,
+    /// How far the mandrel reaches into the head, and where, when it does.
+    pub intrusion: Option<(f64, &'static str)>,
+    pub slope_deg: f64,
+    pub too_steep: bool,
+}
+
+/// Every point of `runs` checked with the nozzle one layer height above it: against the head,
+/// and against the steepest slope allowed.
+pub fn check(
+    runs: &[Vec<Hit>],
+    index: &PlanarIndex,
+    mesh: &Mesh,
+    frame: &Frame,
+    head: &Head,
+    max_slope_deg: f64,
+    layer_height: f64,
+) -> (Vec<Problem>, SlopeStats) {
+    use rayon::prelude::*;
+    let points: Vec<(usize, usize, &Hit)> =
+        runs.iter().enumerate().flat_map(|(r, run)| run.iter().enumerate().map(move |(i, h)| (r, i, h))).collect();
+    let checked: Vec<(f64, Option<Problem>)> = points
+        .par_iter()
+        .with_min_len(256)
+        .map(|&(run, point, hit)| {
+            let tip = hit.point - frame.dir * layer_height;
+            let slope = slope_deg(hit, frame);
+            let intrusion = intrusion(index, mesh, frame, head, tip);
+            let too_steep = slope > max_slope_deg + 1e-9;
+            let problem = (intrusion.is_some() || too_steep).then_some(Problem {
+                run,
+                point,
+                tip,
+                intrusion,
+                slope_deg: slope,
+                too_steep,
+            });
+            (slope, problem)
+        })
+        .collect();
+    let mut stats = SlopeStats { max_deg: 0.0, mean_deg: 0.0, over_limit: 0, limit_deg: max_slope_deg };
+    for (slope, problem) in &checked {
+        stats.max_deg = stats.max_deg.max(*slope);
+        stats.mean_deg += slope;
+        stats.over_limit += usize::from(problem.is_some_and(|p| p.too_steep));
+    }
+    stats.mean_deg /= checked.len().max(1) as f64;
+    (checked.into_iter().filter_map(|(_, p)| p).collect(), stats)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SlopeStats {
+    pub max_deg: f64,
+    pub mean_deg: f64,
+    /// Points on surfaces steeper than the limit.
+    pub over_limit: usize,
+    pub limit_deg: f64,
+}
+
+/// The runs without the points that have problems, split where those were (as at a miss).
+pub fn without(runs: Vec<Vec<Hit>>, problems: &[Problem]) -> Vec<Vec<Hit>> {
+    let mut bad: Vec<Vec<bool>> = runs.iter().map(|r| vec![false; r.len()]).collect();
+    for p in problems {
+        bad[p.run][p.point] = true;
+    }
+    let mut out = Vec::new();
+    for (run, bad) in runs.into_iter().zip(bad) {
+        let mut piece = Vec::new();
+        for (hit, bad) in run.into_iter().zip(bad) {
+            if bad {
+                if piece.len() >= 2 {
+                    out.push(std::mem::take(&mut piece));
+                }
+                piece.clear();
+            } else {
+                piece.push(hit);
+            }
+        }
+        if piece.len() >= 2 {
+            out.push(piece);
+        }
+    }
+    out
+}
