@@ -83,23 +83,36 @@ pub fn intrusion(
     let q = frame.to_plane(tip);
     let tip_depth = frame.depth(tip);
     let mut worst: Option<(f64, &'static str)> = None;
-    index.triangles_above(
-        q,
-        tip_depth,
-        head.radius,
-        |r| head.floor(r),
-        |id| {
-            let corners = mesh.triangles[id as usize].corners();
-            for p in samples(frame, &corners, q, head.radius) {
-                let r = frame.to_plane(p).distance(q);
-                let above = tip_depth - frame.depth(p) - head.floor(r);
-                // A micrometre's grace: the surface under the tip itself touches the cone's point.
-                if above > 1e-3 && worst.is_none_or(|(w, _)| above > w) {
-                    worst = Some((above, head.part(r)));
-                }
+    let tan = head.cone_deg.to_radians().tan();
+    let cone_radius = head.cone_height * tan;
+    let floor = |r: f64| {
+        if r <= cone_radius {
+            r / tan
+        } else if r <= head.radius {
+            head.cone_height
+        } else {
+            f64::INFINITY
+        }
+    };
+    index.triangles_above(q, tip_depth, head.radius, floor, |id| {
+        let corners = mesh.triangles[id as usize].corners();
+        // The facet's highest corner at the facet's nearest: if that stays below the head,
+        // so does all of it.
+        let plane = corners.map(|p| frame.to_plane(p));
+        let (lo, hi) = (plane[0].min(plane[1]).min(plane[2]), plane[0].max(plane[1]).max(plane[2]));
+        let highest = corners.iter().map(|p| tip_depth - frame.depth(*p)).fold(f64::NEG_INFINITY, f64::max);
+        if highest <= floor(q.clamp(lo, hi).distance(q)) + 1e-3 {
+            return;
+        }
+        for p in samples(frame, &corners, q, head.radius) {
+            let r = frame.to_plane(p).distance(q);
+            let above = tip_depth - frame.depth(p) - floor(r);
+            // A micrometre's grace: the surface under the tip itself touches the cone's point.
+            if above > 1e-3 && worst.is_none_or(|(w, _)| above > w) {
+                worst = Some((above, head.part(r)));
             }
-        },
-    );
+        }
+    });
     worst
 }
 
