@@ -8,7 +8,7 @@ mod support;
 use conformal::gcode::Mandrel;
 use conformal::gcode::assemble::{PrintSettings, combine};
 use conformal::mesh::{Frame, PlanarIndex, read_stl};
-use conformal::projection::{LayerStrategy, PathOrder, project, stack_layers};
+use conformal::projection::{LayerStrategy, PathOrder, Stacking, project, stack_layers};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
 use std::hint::black_box;
@@ -65,8 +65,16 @@ fn gcode_stages(c: &mut Criterion) {
             let shifted: Vec<_> = path.iter().map(|q| *q * (24.0 / 28.0)).collect();
             let runs = project(&[shifted], &index, 0.5).unwrap().runs;
             let plan = LayerStrategy::Reverse.plan(1, 1);
-            let stack =
-                stack_layers(&[runs], &plan.courses, &frame, offset, 0.2, mandrel.state.position, PathOrder::Nearest);
+            let stack = stack_layers(
+                &[runs],
+                &plan.courses,
+                &frame,
+                offset,
+                0.2,
+                mandrel.state.position,
+                PathOrder::Nearest,
+                Stacking::Direction,
+            );
             let settings = PrintSettings {
                 layer_height: 0.2,
                 line_width: 0.4,

@@ -127,6 +127,11 @@ pub struct FilterArgs {
     /// patterns take turns, one per layer).
     #[arg(long, value_name = "STRATEGY", default_value = "reverse", value_parser = str::parse::<LayerStrategy>)]
     pub layer_strategy: LayerStrategy,
+    /// How layers stand off the surface: `direction` (k layer heights against the projection
+    /// direction, the paper's) or `normal` (along the surface's normal, so a lattice keeps its
+    /// thickness on slopes; clipped where the offset would cross itself).
+    #[arg(long, value_enum, default_value_t = StackMode::Direction)]
+    pub stack: StackMode,
     /// The order of a layer's paths: nearest (next the nearest path, from its nearer end) or
     /// given (as the patterns list them).
     #[arg(long, value_name = "ORDER", default_value = "nearest", value_parser = str::parse::<PathOrder>)]
@@ -145,6 +150,12 @@ pub struct FilterArgs {
 pub struct ProjectArgs {
     #[command(flatten)]
     pub projection: Projection,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum StackMode {
+    Direction,
+    Normal,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

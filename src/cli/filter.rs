@@ -1,7 +1,7 @@
 //! The filter: mandrel G-code in, mandrel plus conformal layers out.
 
 use super::args::FilterArgs;
-use super::args::OnCollision;
+use super::args::{OnCollision, StackMode};
 use super::cast::Caster;
 use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
 use super::output::{write_file_with, write_output};
@@ -15,7 +15,7 @@ use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::{Footprint, Pattern};
 use conformal::projection::head::{self, SlopeStats};
-use conformal::projection::{Course, LayerPlan, MAX_POINTS, stack_layers};
+use conformal::projection::{Course, LayerPlan, MAX_POINTS, Stacking, stack_layers};
 use glam::{DVec2, DVec3};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -269,7 +269,18 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     }
 
     let start = mandrel.state.position;
-    let stack = stack_layers(&sources, &plan.courses, &frame, offset, layer_height, start, args.order);
+    let stacking = match args.stack {
+        StackMode::Direction => Stacking::Direction,
+        StackMode::Normal => Stacking::Normal(&index),
+    };
+    let stack = stack_layers(&sources, &plan.courses, &frame, offset, layer_height, start, args.order, stacking);
+    report.clipped = stack.clipped;
+    if stack.clipped > 0 {
+        eprintln!(
+            "conformal: note: {} points left out where the layers' normal offset would cross itself (a concave region tighter than the offset)",
+            stack.clipped
+        );
+    }
     t.project_s = clock.elapsed().as_secs_f64();
     report.paths = stack.layers.iter().map(|l| l.paths.len()).sum();
     report.travel = Some(stack.travel);

@@ -32,6 +32,8 @@ pub struct Report {
     /// Points where the head would meet the mandrel or the slope is too steep (the first 10,000).
     pub collisions: Vec<CollisionReport>,
     pub collision_count: usize,
+    /// Points left out where `--stack normal`'s offset would cross itself.
+    pub clipped: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub slope: Option<conformal::projection::head::SlopeStats>,
     #[serde(skip_serializing_if = "Option::is_none")]

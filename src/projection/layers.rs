@@ -2,7 +2,7 @@
 
 use super::order::{PathOrder, Step, tour};
 use super::strategy::Course;
-use crate::mesh::{Frame, Hit};
+use crate::mesh::{Frame, Hit, PlanarIndex};
 use glam::DVec3;
 
 /// One conformal layer: nozzle positions in bed coordinates, path by path.
@@ -34,9 +34,21 @@ impl Travel {
     }
 }
 
+/// How layer k (from 1) stands off the surface: k layer heights against the projection direction
+/// (the paper's way), or along the surface's normal, so a lattice keeps its thickness on slopes.
+#[derive(Clone, Copy)]
+pub enum Stacking<'a> {
+    Direction,
+    /// The index finds where an offset point comes nearer to some other part of the surface
+    /// than its offset (a concave region tighter than it): there the layer is clipped.
+    Normal(&'a PlanarIndex<'a>),
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stack {
     pub layers: Vec<Layer>,
+    /// Points left out where a normal offset would cross itself.
+    pub clipped: usize,
     /// Of the layers as ordered, from the nozzle's position before the first.
     pub travel: Travel,
     /// Of the patterns' own order, for comparison.
@@ -46,6 +58,7 @@ pub struct Stack {
 /// Layer k (from 1) puts the nozzle k layer heights above the surface, against the projection
 /// direction. `sources[i]` holds the runs that `Course::Fresh(i)` lays down; each fresh layer is
 /// ordered from where the nozzle stands.
+#[allow(clippy::too_many_arguments)]
 pub fn stack_layers(
     sources: &[Vec<Vec<Hit>>],
     courses: &[Course],
@@ -54,9 +67,24 @@ pub fn stack_layers(
     layer_height: f64,
     start: DVec3,
     order: PathOrder,
+    stacking: Stacking,
 ) -> Stack {
-    let mut stack = Stack { layers: Vec::new(), travel: Travel::default(), naive_travel: Travel::default() };
+    let mut stack =
+        Stack { layers: Vec::new(), clipped: 0, travel: Travel::default(), naive_travel: Travel::default() };
     let lift = |k: usize| offset - frame.dir * ((k + 1) as f64 * layer_height);
+    let stand_off = |hit: &Hit, k: usize| -> DVec3 {
+        match stacking {
+            Stacking::Direction => hit.point + lift(k),
+            Stacking::Normal(_) => hit.point + hit.normal * ((k + 1) as f64 * layer_height) + offset,
+        }
+    };
+    // Whether a normal offset stays at least its own distance from every part of the surface.
+    let clear = |hit: &Hit, k: usize| -> bool {
+        let Stacking::Normal(index) = stacking else { return true };
+        let distance = (k + 1) as f64 * layer_height;
+        let p = hit.point + hit.normal * distance;
+        index.distance_within(p, distance).is_none_or(|d| d >= distance - 0.01)
+    };
     // (source, steps) of the previous layer, as ordered and as given.
     let mut previous: Option<(usize, Vec<Step>, Vec<Step>)> = None;
     let (mut here, mut naive_here) = (start, start);
@@ -70,18 +98,34 @@ pub fn stack_layers(
             (_, None) => fresh(0),
         };
         let runs = &sources[source];
-        let place = |step: &Step| -> Vec<DVec3> {
-            let run = runs[step.run].iter().map(|h| h.point + lift(k));
-            if step.reversed { run.rev().collect() } else { run.collect() }
-        };
-        let paths: Vec<Vec<DVec3>> = steps.iter().map(place).collect();
+        let mut paths: Vec<Vec<DVec3>> = Vec::with_capacity(steps.len());
+        for step in &steps {
+            let run = &runs[step.run];
+            let hits: Vec<&Hit> = if step.reversed { run.iter().rev().collect() } else { run.iter().collect() };
+            // Split where the offset is clipped, as at a miss.
+            let mut piece: Vec<DVec3> = Vec::with_capacity(hits.len());
+            for hit in hits {
+                if clear(hit, k) {
+                    piece.push(stand_off(hit, k));
+                } else {
+                    stack.clipped += 1;
+                    if piece.len() >= 2 {
+                        paths.push(std::mem::take(&mut piece));
+                    }
+                    piece.clear();
+                }
+            }
+            if piece.len() >= 2 {
+                paths.push(piece);
+            }
+        }
         for path in &paths {
             stack.travel.add(here, path[0]);
             here = path[path.len() - 1];
         }
         for step in &naive {
             let run = &runs[step.run];
-            let (first, last) = (run[0].point + lift(k), run[run.len() - 1].point + lift(k));
+            let (first, last) = (stand_off(&run[0], k), stand_off(&run[run.len() - 1], k));
             let (first, last) = if step.reversed { (last, first) } else { (first, last) };
             stack.naive_travel.add(naive_here, first);
             naive_here = last;

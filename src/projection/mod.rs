@@ -8,7 +8,7 @@ mod project;
 mod strategy;
 mod subdivide;
 
-pub use layers::{Layer, Stack, Travel, joins, stack_layers};
+pub use layers::{Layer, Stack, Stacking, Travel, joins, stack_layers};
 pub use order::{PathOrder, Step};
 pub use project::{MAX_POINTS, Projection, ProjectionError, project};
 pub use strategy::{Course, LayerPlan, LayerStrategy, Source};
