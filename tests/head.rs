@@ -99,3 +99,77 @@ fn under_thirty_degrees_nothing_is_reported_and_the_output_is_unchanged() {
     assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(String::from_utf8(out.stdout).unwrap(), output);
 }
+
+/// The preview's pixels, RGB.
+fn pixels(path: &std::path::Path) -> (u32, u32, Vec<u8>) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buffer = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buffer).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    (info.width, info.height, buffer[..info.buffer_size()].to_vec())
+}
+
+fn is_red(rgb: &[u8]) -> bool {
+    rgb[0] > 200 && rgb[1] < 40 && rgb[2] < 40
+}
+
+#[test]
+fn the_preview_marks_collisions_red_exactly_where_the_report_puts_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let png_path = dir.path().join("preview.png");
+    let report_path = dir.path().join("report.json");
+    let out = conformal()
+        .args(["--mesh", repo(RIDGE_STL).to_str().unwrap(), "--pattern", "zigzag:spacing=1", "--preview"])
+        .arg(&png_path)
+        .arg("--report")
+        .arg(&report_path)
+        .arg(repo(RIDGE_GCODE))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "refused, but the preview and the report are written to show why");
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_path).unwrap()).unwrap();
+    let (width, height, rgb) = pixels(&png_path);
+    assert_eq!((width, height), (1400, 800));
+    let map = &report["preview"];
+    let f = |k: &str| map[k].as_f64().unwrap();
+    let at = |x: i64, y: i64| &rgb[(y as usize * width as usize + x as usize) * 3..][..3];
+    let collisions = report["collisions"].as_array().unwrap();
+    assert!(collisions.len() > 100);
+    for c in collisions {
+        let (u, v) = (c["position"][0].as_f64().unwrap(), c["position"][1].as_f64().unwrap());
+        let x = (f("left") + (u - f("u_min")) * f("scale")) as i64;
+        let y = (f("bottom") - (v - f("v_min")) * f("scale")) as i64;
+        assert!(is_red(at(x, y)), "no red mark at the collision at ({u}, {v})");
+    }
+    // And red nowhere in the top view over the ridge's flat top, which is clear.
+    let top_x = (f("left") + (117.5 - f("u_min")) * f("scale")) as i64;
+    for y in (f("bottom") - (125.0 - f("v_min")) * f("scale")) as i64
+        ..(f("bottom") - (110.0 - f("v_min")) * f("scale")) as i64
+    {
+        for x in top_x - 20..top_x + 20 {
+            assert!(!is_red(at(x, y)), "red over the clear top at pixel ({x}, {y})");
+        }
+    }
+    // With no collision, no red at all.
+    let clear_png = dir.path().join("clear.png");
+    let stl = repo(SADDLE_STL);
+    let args = [
+        "--mesh",
+        stl.to_str().unwrap(),
+        "--pattern",
+        "hilbert:order=4,size=20",
+        "--preview",
+        clear_png.to_str().unwrap(),
+    ];
+    run_filter(&args, SADDLE_GCODE);
+    let (_, _, rgb) = pixels(&clear_png);
+    assert_eq!(rgb.chunks(3).filter(|p| is_red(p)).count(), 0);
+    // The same drawing as SVG, by the file's extension.
+    let svg = dir.path().join("clear.svg");
+    let args =
+        ["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20", "--preview", svg.to_str().unwrap()];
+    run_filter(&args, SADDLE_GCODE);
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.contains("conformal preview"), "{}", &text[..80.min(text.len())]);
+}

@@ -55,6 +55,9 @@ pub struct Projection {
     /// Write here instead of stdout (atomically: a failed run leaves the file as it was).
     #[arg(short, long, value_name = "PATH")]
     pub output: Option<PathBuf>,
+    /// Draw the job from above and from the side, collisions in red (.png or .svg).
+    #[arg(long, value_name = "FILE")]
+    pub preview: Option<PathBuf>,
     /// Write a JSON summary of the run here.
     #[arg(long, value_name = "PATH")]
     pub report: Option<PathBuf>,

@@ -5,6 +5,7 @@ use super::args::{OnCollision, StackMode};
 use super::cast::Caster;
 use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
 use super::output::{write_file_with, write_output};
+use super::preview::{self, Scene};
 use super::report::{CollisionReport, MandrelReport, Report, Timings};
 use super::slic3r_env;
 use conformal::Error;
@@ -195,6 +196,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let max_slope = args.max_slope.unwrap_or(args.head.max_slope_deg());
     let mut problems: Vec<CollisionReport> = Vec::new();
     let mut problem_count = 0;
+    let mut refusal: Option<Error> = None;
     let mut slope: Option<SlopeStats> = None;
     for source in &plan.sources {
         let chosen: Vec<&Pattern> = source.patterns.iter().map(|&i| &patterns[i]).collect();
@@ -243,7 +245,8 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         );
         match on_collision {
             OnCollision::Error => {
-                return Err(Error::Collision(format!(
+                // Refused once the preview, if asked for, shows where.
+                refusal = Some(Error::Collision(format!(
                     "{summary} Change the pattern or the head model (--head, --max-slope), or use --on-collision skip to leave those points out"
                 )));
             }
@@ -288,6 +291,17 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let layers = stack.layers;
     let highest =
         layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
+    if let Some(path) = &p.preview {
+        let scene = Scene { index: &index, frame: &frame, offset, layers: &layers, max_slope_deg: max_slope };
+        preview::write(path, &scene, &mut report)?;
+    }
+    if let Some(refusal) = refusal {
+        // The report holds the full list the message points to: a refused job still writes it.
+        if let Some(path) = &p.report {
+            write_output(Some(path), |w| w.write_all(report.to_json().as_bytes()))?;
+        }
+        return Err(refusal);
+    }
     let bed = args.bed.map(|size| Bed::new(size.to_array(), false, "--bed")).or(mandrel.bed());
     if let Some(bed) = bed {
         let travel_z = highest + TRAVEL_CLEARANCE_MM;

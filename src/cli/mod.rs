@@ -6,6 +6,7 @@ mod filter;
 mod inputs;
 mod inspect;
 mod output;
+mod preview;
 mod project;
 mod report;
 mod slic3r_env;

@@ -32,6 +32,9 @@ pub struct Report {
     /// Points where the head would meet the mandrel or the slope is too steep (the first 10,000).
     pub collisions: Vec<CollisionReport>,
     pub collision_count: usize,
+    /// How `--preview`'s top view maps bed coordinates to pixels, when one was drawn.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub preview: Option<PreviewMap>,
     /// Points left out where `--stack normal`'s offset would cross itself.
     pub clipped: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -133,4 +136,17 @@ pub struct CollisionReport {
     pub depth_mm: f64,
     pub part: &'static str,
     pub slope_deg: f64,
+}
+
+/// Pixel (x, y) = (left + (u − u_min) × scale, bottom − (v − v_min) × scale), u and v the bed's
+/// plane coordinates (X and Y for the usual direction).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PreviewMap {
+    pub left: f64,
+    pub bottom: f64,
+    pub scale: f64,
+    pub u_min: f64,
+    pub v_min: f64,
+    pub u_max: f64,
+    pub v_max: f64,
 }
