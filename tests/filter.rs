@@ -259,3 +259,23 @@ fn the_report_and_verbose_line_split_the_time_into_stages() {
     assert!(keys.iter().all(|k| t[k].as_f64().unwrap() > 0.0), "{t}");
     assert!(sum <= total && sum > 0.9 * total, "the stages account for the run: {sum} of {total}");
 }
+
+#[test]
+fn max_flow_slows_the_pattern_to_what_the_hotend_melts() {
+    let stl = repo(SADDLE_STL);
+    let args =
+        ["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=3,size=16", "--speed", "200", "--max-flow", "6"];
+    let (output, report) = report_of(&args, SADDLE_GCODE);
+    // 6 mm³/s through a 0.4 × 0.2 mm bead is 75 mm/s: F4500, not the F12000 asked for.
+    assert!((report["speed_mm_s"].as_f64().unwrap() - 75.0).abs() < 1e-9, "{report}");
+    assert!((report["flow_mm3_s"].as_f64().unwrap() - 6.0).abs() < 1e-9);
+    let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
+    let block = block_lines(&input, &output);
+    let feeds: Vec<&str> = output
+        .lines()
+        .skip(block.start)
+        .take(block.len())
+        .filter(|l| l.starts_with("G1 F") && l.contains(" X"))
+        .collect();
+    assert!(!feeds.is_empty() && feeds.iter().all(|l| l.starts_with("G1 F4500 ")), "{feeds:?}");
+}

@@ -139,6 +139,9 @@ pub struct FilterArgs {
     /// given (as the patterns list them).
     #[arg(long, value_name = "ORDER", default_value = "nearest", value_parser = str::parse::<PathOrder>)]
     pub order: PathOrder,
+    /// The most plastic the hotend melts, in mm³/s: the printing speed is lowered to stay under it.
+    #[arg(long, value_name = "MM3/S", default_value_t = 12.0)]
+    pub max_flow: f64,
     /// Height of the first model layer, for placing a mesh printed on a raft [default: the
     /// G-code's layer_height_0 setting, else the layer height].
     #[arg(long, value_name = "MM")]

@@ -131,7 +131,9 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let line_width = positive("line-width", line_width)?;
     let filament_diameter = args.filament_diameter.or(env.filament_diameter).or(file_says.filament_diameter);
     let filament_diameter = positive("filament-diameter", filament_diameter.unwrap_or(1.75))?;
-    let speed = positive("speed", args.speed)?;
+    // The hotend melts so much a second: past --max-flow, the pattern is printed slower.
+    let max_flow = positive("max-flow", args.max_flow)?;
+    let speed = positive("speed", args.speed)?.min(max_flow / (line_width * layer_height));
     let initial_layer_height = args
         .initial_layer_height
         .or(env.initial_layer_height)
@@ -335,6 +337,8 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         report.extrusions = Some(combined.extrusions);
         report.filament_mm = Some(combined.filament_mm);
         report.print_time_s = Some(combined.seconds);
+        report.speed_mm_s = Some(settings.speed_mm_s);
+        report.flow_mm3_s = Some(settings.speed_mm_s * settings.line_width * settings.layer_height);
     }
     t.total_s = started.elapsed().as_secs_f64();
     report.timings = t;

@@ -23,6 +23,11 @@ pub struct Report {
     pub filament_mm: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub print_time_s: Option<f64>,
+    /// The pattern's printing speed (mm/s) after --max-flow, and its flow (mm³/s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speed_mm_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flow_mm3_s: Option<f64>,
     /// Between the paths, in the order printed (see `--order`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub travel: Option<Travel>,
