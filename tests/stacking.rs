@@ -90,3 +90,58 @@ fn normal_stacking_keeps_each_layer_k_layer_heights_from_the_surface() {
     let short = vertical[2].iter().filter(|d| (*d - 0.6).abs() > 0.03).count();
     assert!(short > 10, "on the saddle's slopes a vertical stack is thinner: {short} points");
 }
+
+/// The mandrel's printed beads from its own G-code, by this test's reading: every extrusion after
+/// `;LAYER:0`, as a segment and the nozzle height that laid it.
+fn printed_beads(gcode: &str) -> Vec<([f64; 2], [f64; 2], f64)> {
+    let start = gcode.lines().position(|l| l == ";LAYER:0").unwrap();
+    moves(gcode)
+        .into_iter()
+        .filter(|m| m.line > start && m.extrudes())
+        .map(|m| ([m.from[0], m.from[1]], [m.to[0], m.to[1]], m.to[2]))
+        .collect()
+}
+
+fn distance_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    (a[0] + t * dx - p[0]).hypot(a[1] + t * dy - p[1])
+}
+
+/// The first layer's nozzle height above the highest bead within `reach` of each of its points.
+fn gaps(min_gap: &str) -> (Vec<f64>, serde_json::Value) {
+    let stl = repo(SADDLE_STL);
+    let args = ["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20", "--min-gap", min_gap];
+    let (output, report) = report_of(&args, SADDLE_GCODE);
+    let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
+    let beads = printed_beads(&input);
+    // Half the 0.4 mm line, less the 0.05 mm grid's half-diagonal the tool rasterises beads on.
+    let reach = 0.2 - 0.036;
+    let first = &printed_paths(&input, &output)[0];
+    let gaps = first
+        .iter()
+        .flatten()
+        .filter_map(|p| {
+            let tops = beads.iter().filter(|(a, b, _)| distance_to_segment([p[0], p[1]], *a, *b) <= reach);
+            tops.map(|(_, _, z)| *z).reduce(f64::max).map(|top| p[2] - top)
+        })
+        .collect();
+    (gaps, report)
+}
+
+#[test]
+fn the_first_layer_keeps_its_gap_above_the_stair_stepped_mandrel() {
+    // By default (half a layer height) some points come within 0.15 mm of the printed steps…
+    let (loose, _) = gaps("0.1");
+    assert!(loose.iter().any(|g| *g < 0.149), "the stair steps come near");
+    // …with --min-gap 0.15 none does, and the report gives the spread it measured before.
+    let (kept, report) = gaps("0.15");
+    assert!(kept.len() > 500, "{} points over printed plastic", kept.len());
+    for g in &kept {
+        assert!(*g >= 0.15 - 0.002, "a first-layer point {g:.4} mm above the printed top");
+    }
+    let gap = &report["gap"];
+    assert!(gap["raised"].as_u64().unwrap() > 0);
+    assert!(gap["min"].as_f64().unwrap() < 0.15 && gap["median"].as_f64().unwrap() > 0.15, "{gap}");
+}

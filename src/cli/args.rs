@@ -139,6 +139,10 @@ pub struct FilterArgs {
     /// given (as the patterns list them).
     #[arg(long, value_name = "ORDER", default_value = "nearest", value_parser = str::parse::<PathOrder>)]
     pub order: PathOrder,
+    /// How far above the mandrel's printed top (its stair steps, from its own G-code) the first
+    /// layer's nozzle must stay; nearer points are raised [default: half a layer height].
+    #[arg(long, value_name = "MM")]
+    pub min_gap: Option<f64>,
     /// The most plastic the hotend melts, in mm³/s: the printing speed is lowered to stay under it.
     #[arg(long, value_name = "MM3/S", default_value_t = 12.0)]
     pub max_flow: f64,

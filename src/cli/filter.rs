@@ -6,13 +6,14 @@ use super::cast::Caster;
 use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
 use super::output::{write_file_with, write_output};
 use super::preview::{self, Scene};
-use super::report::{CollisionReport, MandrelReport, Report, Timings};
+use super::report::{CollisionReport, GapReport, MandrelReport, Report, Timings};
 use super::slic3r_env;
 use conformal::Error;
 use conformal::gcode::Mandrel;
 use conformal::gcode::assemble::{Combined, Piece, PrintSettings, combine};
 use conformal::gcode::mandrel::Bed;
 use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
+use conformal::gcode::printed::PrintedTop;
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::{Footprint, Pattern};
 use conformal::projection::head::{self, SlopeStats};
@@ -200,9 +201,16 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let mut problem_count = 0;
     let mut refusal: Option<Error> = None;
     let mut slope: Option<SlopeStats> = None;
+    let mut cast = Vec::with_capacity(plan.sources.len());
     for source in &plan.sources {
         let chosen: Vec<&Pattern> = source.patterns.iter().map(|&i| &patterns[i]).collect();
-        let runs = caster.cast(&chosen, source.turn_deg, &mut report)?;
+        cast.push(caster.cast(&chosen, source.turn_deg, &mut report)?);
+    }
+    let min_gap = args.min_gap.unwrap_or(layer_height / 2.0);
+    if args.stack == StackMode::Direction && frame.dir.abs_diff_eq(DVec3::NEG_Z, 1e-12) && !cast.is_empty() {
+        report.gap = Some(keep_clear_of_the_printed_top(&mut cast, &file, offset, layer_height, line_width, min_gap));
+    }
+    for runs in cast {
         let (found, stats) = head::check(&runs, &index, &mesh, &frame, &args.head, max_slope, layer_height);
         slope = Some(match slope {
             None => stats,
@@ -343,6 +351,46 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     t.total_s = started.elapsed().as_secs_f64();
     report.timings = t;
     Ok(Job { file, mandrel, settings, combined, report })
+}
+
+/// Raises each point whose first layer would come nearer than `min_gap` to the mandrel's printed
+/// top (from its own G-code: the stair steps stand above the smooth STL on slopes), and says how
+/// the gap was spread before.
+fn keep_clear_of_the_printed_top(
+    sources: &mut [Vec<Vec<conformal::mesh::Hit>>],
+    file: &[u8],
+    offset: DVec3,
+    layer_height: f64,
+    line_width: f64,
+    min_gap: f64,
+) -> GapReport {
+    let points = || sources.iter().flatten().flatten().map(|h| (h.point + offset).truncate());
+    let lo = points().fold(DVec2::splat(f64::INFINITY), DVec2::min) - DVec2::splat(line_width);
+    let hi = points().fold(DVec2::splat(f64::NEG_INFINITY), DVec2::max) + DVec2::splat(line_width);
+    let printed = PrintedTop::read(file, lo, hi, line_width);
+    let mut gaps = Vec::new();
+    let mut raised = 0;
+    for hit in sources.iter_mut().flatten().flatten() {
+        let nozzle = hit.point.z + offset.z + layer_height;
+        let Some(top) = printed.at((hit.point + offset).truncate()) else { continue };
+        let gap = nozzle - top;
+        gaps.push(gap);
+        if gap < min_gap {
+            hit.point.z += min_gap - gap;
+            raised += 1;
+        }
+    }
+    gaps.sort_by(f64::total_cmp);
+    let pick = |q: f64| gaps.get(((gaps.len() as f64 - 1.0) * q).round() as usize).copied();
+    GapReport {
+        min_gap,
+        points: gaps.len(),
+        raised,
+        min: pick(0.0),
+        p05: pick(0.05),
+        median: pick(0.5),
+        max: pick(1.0),
+    }
 }
 
 fn record_fit(report: &mut Report, residual: f64, samples: usize, misfit: usize) {

@@ -40,6 +40,10 @@ pub struct Report {
     /// How `--preview`'s top view maps bed coordinates to pixels, when one was drawn.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub preview: Option<PreviewMap>,
+    /// The first layer's nozzle height above the mandrel's printed top, as measured before
+    /// points too near it were raised to `--min-gap`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gap: Option<GapReport>,
     /// Points left out where `--stack normal`'s offset would cross itself.
     pub clipped: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -154,4 +158,17 @@ pub struct PreviewMap {
     pub v_min: f64,
     pub u_max: f64,
     pub v_max: f64,
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct GapReport {
+    pub min_gap: f64,
+    /// Points over printed plastic.
+    pub points: usize,
+    /// Points raised to keep `min_gap`.
+    pub raised: usize,
+    pub min: Option<f64>,
+    pub p05: Option<f64>,
+    pub median: Option<f64>,
+    pub max: Option<f64>,
 }

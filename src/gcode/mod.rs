@@ -7,6 +7,7 @@ pub mod emit;
 pub mod machine;
 pub mod mandrel;
 pub mod placement;
+pub mod printed;
 pub mod scan;
 
 pub use mandrel::{Dialect, GcodeError, Mandrel};

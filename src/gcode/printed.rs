@@ -1,0 +1,153 @@
+//! The mandrel as printed: stair-stepped, not the smooth STL. Its extrusions, read back from its
+//! own G-code, say how high printed plastic stands at each point: the top of the highest bead
+//! there, which is where the nozzle ran when it laid it.
+
+use super::machine::{Action, MachineState};
+use super::scan;
+use glam::{DVec2, DVec3};
+
+/// The highest printed bead top over a grid of the bed, within a box of interest.
+pub struct PrintedTop {
+    origin: DVec2,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    top: Vec<f32>,
+}
+
+/// Fine enough to see every bead's edge, coarse enough for a big box.
+const CELL_MM: f64 = 0.05;
+const MAX_CELLS: usize = 16_000_000;
+
+impl PrintedTop {
+    /// Rasterises every extrusion inside the layers that passes within `box_lo..box_hi` (bed XY),
+    /// each bead `line_width` wide.
+    pub fn read(file: &[u8], box_lo: DVec2, box_hi: DVec2, line_width: f64) -> Self {
+        let size = box_hi - box_lo;
+        let cell = CELL_MM.max((size.x * size.y / MAX_CELLS as f64).sqrt());
+        let (nx, ny) = (((size.x / cell).ceil() as usize).max(1), ((size.y / cell).ceil() as usize).max(1));
+        let mut printed = PrintedTop { origin: box_lo, cell, nx, ny, top: vec![f32::NEG_INFINITY; nx * ny] };
+        let mut state = MachineState::default();
+        let mut in_layers = false;
+        let half = line_width / 2.0;
+        for line in scan::lines(file) {
+            if line.text.starts_with(b";LAYER:") || line.text.starts_with(b";LAYER_CHANGE") {
+                in_layers = true;
+            }
+            let code = line.code();
+            if code.is_empty() {
+                continue;
+            }
+            if let Action::Move(m) = state.execute(code) {
+                if in_layers && m.extruded > 0.0 && m.xy_given {
+                    let mut from = m.from;
+                    for to in m.path().unwrap_or_else(|_| vec![m.to]) {
+                        printed.bead(from, to, half, box_lo, box_hi);
+                        from = to;
+                    }
+                }
+            }
+        }
+        printed
+    }
+
+    /// Marks the cells whose centres a bead covers: row by row, the bead (a capsule around the
+    /// segment) meets each row's centre line in one interval.
+    fn bead(&mut self, a: DVec3, b: DVec3, half: f64, box_lo: DVec2, box_hi: DVec2) {
+        let (a2, b2) = (a.truncate(), b.truncate());
+        let lo = a2.min(b2) - DVec2::splat(half);
+        let hi = a2.max(b2) + DVec2::splat(half);
+        if hi.x < box_lo.x || hi.y < box_lo.y || lo.x > box_hi.x || lo.y > box_hi.y {
+            return;
+        }
+        let z = a.z.max(b.z) as f32;
+        let row = |v: f64| ((v - self.origin.y) / self.cell - 0.5).ceil().max(0.0) as usize;
+        let (y0, y1) = (row(lo.y), row(hi.y).min(self.ny));
+        let d = b2 - a2;
+        for cy in y0..y1 {
+            let y = self.origin.y + (cy as f64 + 0.5) * self.cell;
+            let Some((x_lo, x_hi)) = capsule_row(a2, d, half, y) else { continue };
+            let column = |v: f64| ((v - self.origin.x) / self.cell - 0.5).ceil().max(0.0) as usize;
+            let (x0, x1) = (column(x_lo), (((x_hi - self.origin.x) / self.cell - 0.5).floor() + 1.0).max(0.0) as usize);
+            for cx in x0..x1.min(self.nx) {
+                let slot = &mut self.top[cy * self.nx + cx];
+                *slot = slot.max(z);
+            }
+        }
+    }
+
+    /// The printed top at bed point `p`, if plastic was laid there.
+    pub fn at(&self, p: DVec2) -> Option<f64> {
+        let rel = (p - self.origin) / self.cell;
+        if rel.x < 0.0 || rel.y < 0.0 {
+            return None;
+        }
+        let (cx, cy) = (rel.x as usize, rel.y as usize);
+        if cx >= self.nx || cy >= self.ny {
+            return None;
+        }
+        let top = self.top[cy * self.nx + cx];
+        top.is_finite().then_some(top as f64)
+    }
+}
+
+/// Where the capsule of radius `half` around segment a..a+d meets the line at height `y`.
+fn capsule_row(a: DVec2, d: DVec2, half: f64, y: f64) -> Option<(f64, f64)> {
+    let mut span: Option<(f64, f64)> = None;
+    let mut join = |lo: f64, hi: f64| {
+        if lo <= hi {
+            span = Some(span.map_or((lo, hi), |(l, h)| (l.min(lo), h.max(hi))));
+        }
+    };
+    for end in [a, a + d] {
+        let dy = y - end.y;
+        if dy.abs() <= half {
+            let s = (half * half - dy * dy).sqrt();
+            join(end.x - s, end.x + s);
+        }
+    }
+    let len = d.length();
+    if len > 0.0 {
+        let n = d / len;
+        // Within `half` of the line: |(x - a.x) n.y - (y - a.y) n.x| <= half.
+        let (band_lo, band_hi) = if n.y.abs() > 1e-12 {
+            let c = (y - a.y) * n.x;
+            let (p, q) = ((c - half) / n.y + a.x, (c + half) / n.y + a.x);
+            (p.min(q), p.max(q))
+        } else if ((y - a.y) * n.x).abs() <= half {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        } else {
+            (1.0, 0.0)
+        };
+        // Between the ends: 0 <= ((x - a.x) d.x + (y - a.y) d.y) <= |d|².
+        let (t_lo, t_hi) = if d.x.abs() > 1e-12 {
+            let base = (y - a.y) * d.y;
+            let (p, q) = ((-base) / d.x + a.x, (len * len - base) / d.x + a.x);
+            (p.min(q), p.max(q))
+        } else {
+            let t = (y - a.y) * d.y;
+            if (0.0..=len * len).contains(&t) { (f64::NEG_INFINITY, f64::INFINITY) } else { (1.0, 0.0) }
+        };
+        join(band_lo.max(t_lo), band_hi.min(t_hi));
+    }
+    span
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bead_covers_the_cells_within_half_its_width() {
+        let file = b";LAYER:0\nG0 X10 Y10 Z0.2\nG1 X20 Y15 E1\n;LAYER:1\nG0 X10 Y10 Z0.4\nG1 X12 Y10 E2\n";
+        let printed = PrintedTop::read(file, DVec2::ZERO, DVec2::splat(30.0), 0.4);
+        // On the first bead's axis, 0.19 mm off it, and 0.21 mm off it.
+        let axis = DVec2::new(15.0, 12.5);
+        let across = DVec2::new(-0.5, 1.0).normalize();
+        assert_eq!(printed.at(axis), Some(0.2f32 as f64));
+        assert_eq!(printed.at(axis + across * 0.17), Some(0.2f32 as f64));
+        assert_eq!(printed.at(axis + across * 0.26), None);
+        assert_eq!(printed.at(DVec2::new(11.0, 10.0)), Some(0.4f32 as f64), "the higher bead on top");
+        assert_eq!(printed.at(DVec2::new(25.0, 25.0)), None);
+    }
+}
