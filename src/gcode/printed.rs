@@ -38,13 +38,15 @@ impl PrintedTop {
             if code.is_empty() {
                 continue;
             }
-            if let Action::Move(m) = state.execute(code) {
-                if in_layers && m.extruded > 0.0 && m.xy_given {
-                    let mut from = m.from;
-                    for to in m.path().unwrap_or_else(|_| vec![m.to]) {
-                        printed.bead(from, to, half, box_lo, box_hi);
-                        from = to;
-                    }
+            if let Action::Move(m) = state.execute(code)
+                && in_layers
+                && m.extruded > 0.0
+                && m.xy_given
+            {
+                let mut from = m.from;
+                for to in m.path().unwrap_or_else(|_| vec![m.to]) {
+                    printed.bead(from, to, half, box_lo, box_hi);
+                    from = to;
                 }
             }
         }
