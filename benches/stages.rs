@@ -81,6 +81,7 @@ fn gcode_stages(c: &mut Criterion) {
                 filament_diameter: 1.75,
                 speed_mm_s: 25.0,
                 travel_z: 20.0,
+                max_flow_mm3_s: 12.0,
             };
             let combined = combine(&mandrel, &stack.layers, &settings, "bench");
             let mut out = Vec::with_capacity(gcode.len() + 100_000);

@@ -145,3 +145,38 @@ fn the_first_layer_keeps_its_gap_above_the_stair_stepped_mandrel() {
     assert!(gap["raised"].as_u64().unwrap() > 0);
     assert!(gap["min"].as_f64().unwrap() < 0.15 && gap["median"].as_f64().unwrap() > 0.15, "{gap}");
 }
+
+#[test]
+fn fill_steps_makes_each_first_layer_bead_as_tall_as_the_gap_beneath() {
+    let stl = repo(SADDLE_STL);
+    let args = ["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20", "--fill-steps"];
+    let output = run_filter(&args, SADDLE_GCODE);
+    let input = std::fs::read_to_string(repo(SADDLE_GCODE)).unwrap();
+    let beads = printed_beads(&input);
+    let block = block_lines(&input, &output);
+    let filament = std::f64::consts::PI * (1.75f64 / 2.0).powi(2);
+    let mut checked = 0;
+    let mut taller = 0;
+    for m in moves(&output).into_iter().filter(|m| block.contains(&m.line) && m.extrudes()) {
+        // E says how tall a 0.4 mm wide bead this segment lays.
+        let bead = m.de * filament / (0.4 * m.length());
+        let p = [m.to[0], m.to[1]];
+        let top_within = |reach: f64| {
+            beads
+                .iter()
+                .filter(|(a, b, _)| distance_to_segment(p, *a, *b) <= reach)
+                .map(|(_, _, z)| *z)
+                .reduce(f64::max)
+        };
+        // Near a bead's edge the tool's 0.05 mm grid may see either bead: leave those points out.
+        let (Some(top), Some(wider)) = (top_within(0.16), top_within(0.24)) else { continue };
+        if top != wider {
+            continue;
+        }
+        let gap = (m.to[2] - top).clamp(0.1, 0.4);
+        assert!((bead - gap).abs() < 0.02, "line {}: a {bead:.3} mm bead over a {gap:.3} mm gap", m.line + 1);
+        checked += 1;
+        taller += usize::from(bead > 0.22);
+    }
+    assert!(checked > 500 && taller > 50, "{checked} beads checked, {taller} taller than a layer");
+}

@@ -143,6 +143,10 @@ pub struct FilterArgs {
     /// layer's nozzle must stay; nearer points are raised [default: half a layer height].
     #[arg(long, value_name = "MM")]
     pub min_gap: Option<f64>,
+    /// Make each first-layer segment's bead as tall as the real gap down to the mandrel's printed
+    /// steps (within half and twice a layer height), so steps get filled instead of bridged.
+    #[arg(long)]
+    pub fill_steps: bool,
     /// The most plastic the hotend melts, in mm³/s: the printing speed is lowered to stay under it.
     #[arg(long, value_name = "MM3/S", default_value_t = 12.0)]
     pub max_flow: f64,

@@ -207,8 +207,11 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         cast.push(caster.cast(&chosen, source.turn_deg, &mut report)?);
     }
     let min_gap = args.min_gap.unwrap_or(layer_height / 2.0);
+    let mut printed = None;
     if args.stack == StackMode::Direction && frame.dir.abs_diff_eq(DVec3::NEG_Z, 1e-12) && !cast.is_empty() {
-        report.gap = Some(keep_clear_of_the_printed_top(&mut cast, &file, offset, layer_height, line_width, min_gap));
+        let (gap, top) = keep_clear_of_the_printed_top(&mut cast, &file, offset, layer_height, line_width, min_gap);
+        report.gap = Some(gap);
+        printed = Some(top);
     }
     for runs in cast {
         let (found, stats) = head::check(&runs, &index, &mesh, &frame, &args.head, max_slope, layer_height);
@@ -298,7 +301,17 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     report.paths = stack.layers.iter().map(|l| l.paths.len()).sum();
     report.travel = Some(stack.travel);
     report.naive_travel = Some(stack.naive_travel);
-    let layers = stack.layers;
+    let mut layers = stack.layers;
+    if let (true, Some(printed), Some(first)) = (args.fill_steps, &printed, layers.first_mut()) {
+        // The first layer's beads fill down to the printed steps: as tall as the gap beneath,
+        // within half and twice a layer height.
+        let height = |p: &DVec3| {
+            printed
+                .at(p.truncate())
+                .map_or(layer_height, |top| (p.z - top).clamp(layer_height / 2.0, 2.0 * layer_height))
+        };
+        first.bead_heights = Some(first.paths.iter().map(|path| path.iter().map(height).collect()).collect());
+    }
     let highest =
         layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
     if let Some(path) = &p.preview {
@@ -333,6 +346,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         filament_diameter,
         speed_mm_s: speed,
         travel_z: highest + TRAVEL_CLEARANCE_MM,
+        max_flow_mm3_s: max_flow,
     };
     let combined = (!patterns.is_empty()).then(|| {
         let specs: Vec<&str> = patterns.iter().map(|p| p.spec()).collect();
@@ -363,7 +377,7 @@ fn keep_clear_of_the_printed_top(
     layer_height: f64,
     line_width: f64,
     min_gap: f64,
-) -> GapReport {
+) -> (GapReport, PrintedTop) {
     let points = || sources.iter().flatten().flatten().map(|h| (h.point + offset).truncate());
     let lo = points().fold(DVec2::splat(f64::INFINITY), DVec2::min) - DVec2::splat(line_width);
     let hi = points().fold(DVec2::splat(f64::NEG_INFINITY), DVec2::max) + DVec2::splat(line_width);
@@ -382,7 +396,7 @@ fn keep_clear_of_the_printed_top(
     }
     gaps.sort_by(f64::total_cmp);
     let pick = |q: f64| gaps.get(((gaps.len() as f64 - 1.0) * q).round() as usize).copied();
-    GapReport {
+    let report = GapReport {
         min_gap,
         points: gaps.len(),
         raised,
@@ -390,7 +404,8 @@ fn keep_clear_of_the_printed_top(
         p05: pick(0.05),
         median: pick(0.5),
         max: pick(1.0),
-    }
+    };
+    (report, printed)
 }
 
 fn record_fit(report: &mut Report, residual: f64, samples: usize, misfit: usize) {

@@ -17,6 +17,8 @@ pub struct PrintSettings {
     pub speed_mm_s: f64,
     /// The height every travel between paths runs at: above the mandrel and everything printed.
     pub travel_z: f64,
+    /// No segment is fed faster than this many mm³ of plastic a second.
+    pub max_flow_mm3_s: f64,
 }
 
 /// Retraction when the mandrel's file shows none.
@@ -112,7 +114,7 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
                 w.line("G90");
             }
         }
-        for path in &layer.paths {
+        for (p, path) in layer.paths.iter().enumerate() {
             let start = path[0];
             let here = w.position();
             if joins(last_end, start) {
@@ -127,9 +129,13 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
             }
             w.unretract();
             last_end = path[path.len() - 1];
-            for point in &path[1..] {
-                let length = w.extrude(*point, print_feed, bead_area * e_per_mm3);
-                filament_mm += length * bead_area / filament_area;
+            let heights = layer.bead_heights.as_ref().map(|h| &h[p]);
+            for (i, point) in path.iter().enumerate().skip(1) {
+                let area = heights.map_or(bead_area, |h| settings.line_width * h[i]);
+                // A taller bead is fed slower, so the hotend keeps up.
+                let feed = print_feed.min(settings.max_flow_mm3_s / area * 60.0);
+                let length = w.extrude(*point, feed, area * e_per_mm3);
+                filament_mm += length * area / filament_area;
                 extrusions += 1;
             }
         }

@@ -9,6 +9,9 @@ use glam::DVec3;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layer {
     pub paths: Vec<Vec<DVec3>>,
+    /// The bead height laid on the way to each point, where it is not the layer height
+    /// (`--fill-steps` on the first layer, from the real gap beneath).
+    pub bead_heights: Option<Vec<Vec<f64>>>,
 }
 
 /// The moves between paths: how far they go, end to start in a straight line, and how many need
@@ -130,7 +133,7 @@ pub fn stack_layers(
             stack.naive_travel.add(naive_here, first);
             naive_here = last;
         }
-        stack.layers.push(Layer { paths });
+        stack.layers.push(Layer { paths, bead_heights: None });
         previous = Some((source, steps, naive));
     }
     stack
