@@ -104,7 +104,7 @@ pub fn intrusion(
         if highest <= floor(q.clamp(lo, hi).distance(q)) + 1e-3 {
             return;
         }
-        for p in samples(frame, &corners, q, head.radius) {
+        for p in samples(frame, &corners, q, cone_radius, head.radius) {
             let r = frame.to_plane(p).distance(q);
             let above = tip_depth - frame.depth(p) - floor(r);
             // A micrometre's grace: the surface under the tip itself touches the cone's point.
@@ -121,7 +121,7 @@ pub fn intrusion(
 /// Over a flat facet, height above the tip less the cone's underside is concave, so its maximum
 /// lies at the point nearest `q`, at a corner, or uphill from `q` where the facet rises faster
 /// than the cone: the points of the facet nearest to steps uphill from `q` cover those.
-fn samples(frame: &Frame, corners: &[DVec3; 3], q: DVec2, reach: f64) -> impl Iterator<Item = DVec3> {
+fn samples(frame: &Frame, corners: &[DVec3; 3], q: DVec2, cone_radius: f64, reach: f64) -> impl Iterator<Item = DVec3> {
     let plane = corners.map(|p| frame.to_plane(p));
     let height = corners.map(|p| -frame.depth(p));
     let (e1, e2) = (plane[1] - plane[0], plane[2] - plane[0]);
@@ -134,12 +134,11 @@ fn samples(frame: &Frame, corners: &[DVec3; 3], q: DVec2, reach: f64) -> impl It
         DVec2::ZERO
     };
     let direction = uphill.normalize_or_zero();
-    const STEPS: [f64; 12] = [0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.5, 8.5, 12.0];
-    let scale = reach / 12.0;
+    // Along the way uphill, the gap to a straight cone changes at one rate: its extremes are at
+    // the ends, the cone's rim and the cylinder's; the midpoints cover facets that end between.
+    let steps = [0.0, 0.5 * cone_radius, cone_radius, 0.5 * (cone_radius + reach), reach];
     let corners = *corners;
-    corners
-        .into_iter()
-        .chain(STEPS.into_iter().map(move |t| nearest_in_plane(frame, &corners, q + direction * (t * scale))))
+    corners.into_iter().chain(steps.into_iter().map(move |t| nearest_in_plane(frame, &corners, q + direction * t)))
 }
 
 /// The point of a triangle nearest to plane point `q` as the plane sees it, on the triangle.
