@@ -209,7 +209,8 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let min_gap = args.min_gap.unwrap_or(layer_height / 2.0);
     let mut printed = None;
     if args.stack == StackMode::Direction && frame.dir.abs_diff_eq(DVec3::NEG_Z, 1e-12) && !cast.is_empty() {
-        let (gap, top) = keep_clear_of_the_printed_top(&mut cast, &file, offset, layer_height, line_width, min_gap);
+        let (gap, top) =
+            keep_clear_of_the_printed_top(&mut cast, &file, &mandrel, offset, layer_height, line_width, min_gap);
         report.gap = Some(gap);
         printed = Some(top);
     }
@@ -373,6 +374,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
 fn keep_clear_of_the_printed_top(
     sources: &mut [Vec<Vec<conformal::mesh::Hit>>],
     file: &[u8],
+    mandrel: &Mandrel,
     offset: DVec3,
     layer_height: f64,
     line_width: f64,
@@ -381,7 +383,13 @@ fn keep_clear_of_the_printed_top(
     let points = || sources.iter().flatten().flatten().map(|h| (h.point + offset).truncate());
     let lo = points().fold(DVec2::splat(f64::INFINITY), DVec2::min) - DVec2::splat(line_width);
     let hi = points().fold(DVec2::splat(f64::NEG_INFINITY), DVec2::max) + DVec2::splat(line_width);
-    let printed = PrintedTop::read(file, lo, hi, line_width);
+    // The printed top under a point lies within a layer or so of the surface there.
+    let heights = || sources.iter().flatten().flatten().map(|h| h.point.z + offset.z);
+    let z_band = (
+        heights().fold(f64::INFINITY, f64::min) - 2.0 * layer_height,
+        heights().fold(f64::NEG_INFINITY, f64::max) + 2.0 * layer_height,
+    );
+    let printed = PrintedTop::read(file, &mandrel.layer_spans, z_band, lo, hi, line_width);
     let mut gaps = Vec::new();
     let mut raised = 0;
     for hit in sources.iter_mut().flatten().flatten() {

@@ -118,6 +118,17 @@ pub struct Mandrel {
     pub external_perimeter_width: Option<f64>,
     /// Griffin's `;TARGET_MACHINE.NAME:`.
     pub target_machine: Option<String>,
+    /// Each layer's bytes, the machine as it stands at its start, and the height it ends at: for
+    /// reading back only the layers that matter.
+    pub layer_spans: Vec<LayerSpan>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct LayerSpan {
+    pub bytes: std::ops::Range<usize>,
+    pub start: MachineState,
+    /// The nozzle's height when the layer ends.
+    pub z: f64,
 }
 
 /// The volume the head may move in, and what said so.
@@ -211,7 +222,7 @@ impl Mandrel {
         for line in scan::lines(file) {
             reader.line(&line, file);
         }
-        reader.finish()
+        reader.finish(file.len())
     }
 }
 
@@ -311,6 +322,7 @@ struct Reader<'f> {
     prusa_stats: PrusaStats,
     external_perimeter_width: Option<f64>,
     target_machine: Option<String>,
+    layer_spans: Vec<LayerSpan>,
     /// Where a run of `M107` lines began, if the last code was one: PrusaSlicer turns the fan off
     /// just before its end code, and the pattern goes before that.
     fan_off_at: Option<usize>,
@@ -401,6 +413,17 @@ impl<'f> Reader<'f> {
         }
     }
 
+    /// A layer marker: the last layer's span ends here, a new one begins.
+    fn open_layer(&mut self, at: usize) {
+        self.settle();
+        let state = *self.state();
+        if let Some(last) = self.layer_spans.last_mut() {
+            last.bytes.end = at;
+            last.z = state.position.z;
+        }
+        self.layer_spans.push(LayerSpan { bytes: at..at, start: state, z: state.position.z });
+    }
+
     /// Where a layer ends, with the machine as it stands there.
     fn layer_end_at(&mut self, offset: usize, eol: Vec<u8>, elapsed_s: f64) {
         self.settle();
@@ -412,6 +435,7 @@ impl<'f> Reader<'f> {
     fn prusa_comment(&mut self, line: &Line, file: &[u8]) -> Option<()> {
         let text = line.text;
         if text.starts_with(b";LAYER_CHANGE") {
+            self.open_layer(line.start);
             self.prusa = true;
             self.last_layer = Some(self.layers as i64);
             self.want_first_z = self.layers == 0;
@@ -459,6 +483,7 @@ impl<'f> Reader<'f> {
         }
         if let Some(value) = scan::meta(line, b"LAYER:") {
             if let Some(n) = std::str::from_utf8(value).ok().and_then(|v| v.trim().parse::<i64>().ok()) {
+                self.open_layer(line.start);
                 self.last_layer = Some(n);
                 self.layers += 1;
                 self.raft |= n < 0;
@@ -528,8 +553,13 @@ impl<'f> Reader<'f> {
         self.state = Some(state);
     }
 
-    fn finish(mut self) -> Result<Mandrel, GcodeError> {
+    fn finish(mut self, len: usize) -> Result<Mandrel, GcodeError> {
         self.settle();
+        let end_z = self.state().position.z;
+        if let Some(last) = self.layer_spans.last_mut() {
+            last.bytes.end = len;
+            last.z = end_z;
+        }
         let last_layer = self.last_layer.ok_or(GcodeError::NoLayers)?;
         let missing_end = if self.prusa { GcodeError::NoPrusaLayerEnd } else { GcodeError::NoLayerEnd(last_layer) };
         let LayerEnd { offset: insertion, eol, mut state, elapsed_s, retraction } =
@@ -571,6 +601,7 @@ impl<'f> Reader<'f> {
             prusa_stats: self.prusa_stats,
             external_perimeter_width: self.external_perimeter_width,
             target_machine: self.target_machine,
+            layer_spans: self.layer_spans,
         })
     }
 }

@@ -2,7 +2,8 @@
 //! own G-code, say how high printed plastic stands at each point: the top of the highest bead
 //! there, which is where the nozzle ran when it laid it.
 
-use super::machine::{Action, MachineState};
+use super::machine::Action;
+use super::mandrel::LayerSpan;
 use super::scan;
 use glam::{DVec2, DVec3};
 
@@ -20,33 +21,53 @@ const CELL_MM: f64 = 0.05;
 const MAX_CELLS: usize = 16_000_000;
 
 impl PrintedTop {
-    /// Rasterises every extrusion inside the layers that passes within `box_lo..box_hi` (bed XY),
-    /// each bead `line_width` wide.
-    pub fn read(file: &[u8], box_lo: DVec2, box_hi: DVec2, line_width: f64) -> Self {
+    /// Rasterises every extrusion of the layers ending between `z_lo` and `z_hi` that passes
+    /// within `box_lo..box_hi` (bed XY), each bead `line_width` wide. Only those layers are read
+    /// again: a bead far below the surface under the pattern is covered by the ones above it.
+    pub fn read(
+        file: &[u8],
+        layers: &[LayerSpan],
+        (z_lo, z_hi): (f64, f64),
+        box_lo: DVec2,
+        box_hi: DVec2,
+        line_width: f64,
+    ) -> Self {
         let size = box_hi - box_lo;
         let cell = CELL_MM.max((size.x * size.y / MAX_CELLS as f64).sqrt());
         let (nx, ny) = (((size.x / cell).ceil() as usize).max(1), ((size.y / cell).ceil() as usize).max(1));
         let mut printed = PrintedTop { origin: box_lo, cell, nx, ny, top: vec![f32::NEG_INFINITY; nx * ny] };
-        let mut state = MachineState::default();
-        let mut in_layers = false;
         let half = line_width / 2.0;
-        for line in scan::lines(file) {
-            if line.text.starts_with(b";LAYER:") || line.text.starts_with(b";LAYER_CHANGE") {
-                in_layers = true;
-            }
-            let code = line.code();
-            if code.is_empty() {
+        // A layer byte for byte like one read already (past its marker), from the same place at
+        // the same height, adds nothing to the highest top.
+        let mut seen = std::collections::HashSet::new();
+        for layer in layers.iter().filter(|l| l.z >= z_lo && l.z <= z_hi) {
+            let bytes = &file[layer.bytes.clone()];
+            let body = memchr::memchr(b'\n', bytes).map_or(bytes, |i| &bytes[i..]);
+            let key = {
+                use std::hash::{Hash, Hasher};
+                let mut h = std::collections::hash_map::DefaultHasher::new();
+                body.hash(&mut h);
+                let from = layer.start.position.to_array().map(f64::to_bits);
+                (layer.z.to_bits(), from, h.finish())
+            };
+            if !seen.insert(key) {
                 continue;
             }
-            if let Action::Move(m) = state.execute(code)
-                && in_layers
-                && m.extruded > 0.0
-                && m.xy_given
-            {
-                let mut from = m.from;
-                for to in m.path().unwrap_or_else(|_| vec![m.to]) {
-                    printed.bead(from, to, half, box_lo, box_hi);
-                    from = to;
+            let mut state = layer.start;
+            for line in scan::lines(&file[layer.bytes.clone()]) {
+                let code = line.code();
+                if code.is_empty() {
+                    continue;
+                }
+                if let Action::Move(m) = state.execute(code)
+                    && m.extruded > 0.0
+                    && m.xy_given
+                {
+                    let mut from = m.from;
+                    for to in m.path().unwrap_or_else(|_| vec![m.to]) {
+                        printed.bead(from, to, half, box_lo, box_hi);
+                        from = to;
+                    }
                 }
             }
         }
@@ -141,8 +162,9 @@ mod tests {
 
     #[test]
     fn a_bead_covers_the_cells_within_half_its_width() {
-        let file = b";LAYER:0\nG0 X10 Y10 Z0.2\nG1 X20 Y15 E1\n;LAYER:1\nG0 X10 Y10 Z0.4\nG1 X12 Y10 E2\n";
-        let printed = PrintedTop::read(file, DVec2::ZERO, DVec2::splat(30.0), 0.4);
+        let file = b";LAYER:0\nG0 X10 Y10 Z0.2\nG1 X20 Y15 E1\n;TIME_ELAPSED:1\n;LAYER:1\nG0 X10 Y10 Z0.4\nG1 X12 Y10 E2\n;TIME_ELAPSED:2\n";
+        let mandrel = crate::gcode::Mandrel::read(file).unwrap();
+        let printed = PrintedTop::read(file, &mandrel.layer_spans, (0.0, 1.0), DVec2::ZERO, DVec2::splat(30.0), 0.4);
         // On the first bead's axis, 0.19 mm off it, and 0.21 mm off it.
         let axis = DVec2::new(15.0, 12.5);
         let across = DVec2::new(-0.5, 1.0).normalize();
