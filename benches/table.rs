@@ -151,7 +151,7 @@ fn main() {
             "--mesh".into(),
             stl.into(),
             "--pattern".into(),
-            "hilbert:order=4,size=24".into(),
+            "hilbert:order=4,size=20".into(),
             gcode_path.clone().into(),
             "-o".into(),
             out.clone().into(),
