@@ -161,11 +161,13 @@ impl<'m> PlanarIndex<'m> {
         tip_depth: f64,
         reach: f64,
         envelope: impl Fn(f64) -> f64,
-        mut visit: impl FnMut(u32),
+        visit: impl FnMut(u32),
     ) {
         let g = &self.grid;
         let top = g.highest.len() - 1;
         let mut stack = vec![(top, 0usize, 0usize)];
+        // A triangle is filed in every cell its box touches: each is visited once.
+        let mut found: Vec<u32> = Vec::new();
         while let Some((level, x, y)) = stack.pop() {
             let l = &g.highest[level];
             let min_depth = l.min_depth[y * l.nx + x];
@@ -179,9 +181,7 @@ impl<'m> PlanarIndex<'m> {
                 continue;
             }
             if level == 0 {
-                for &id in g.cell(x, y) {
-                    visit(id);
-                }
+                found.extend_from_slice(g.cell(x, y));
                 continue;
             }
             let below = &g.highest[level - 1];
@@ -192,6 +192,9 @@ impl<'m> PlanarIndex<'m> {
                 }
             }
         }
+        found.sort_unstable();
+        found.dedup();
+        found.into_iter().for_each(visit);
     }
 
     /// The distance from `p` to the nearest facet, if one lies within `radius`.
