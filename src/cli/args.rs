@@ -43,7 +43,7 @@ pub struct Projection {
     #[arg(long, value_name = "STL")]
     pub mesh: PathBuf,
     /// A pattern, NAME:key=value,... (e.g. hilbert:order=4,size=60; `conformal patterns` lists
-    /// them). Repeat to print several in the same layers. Required but by `inspect`.
+    /// them). Repeat to print several in the same layers. Required, except by `inspect`.
     #[arg(long, value_name = "SPEC")]
     pub pattern: Vec<String>,
     /// The projection direction: each point lands on the first surface a ray along it meets.
@@ -106,7 +106,7 @@ pub struct FilterArgs {
     pub max_slope: Option<f64>,
     /// What to do where the head would meet the mandrel or a slope is too steep: refuse the job
     /// (error), leave those points out and split the paths there (skip), or say so and go on (warn).
-    #[arg(long, value_enum, default_value_t = OnCollision::Error)]
+    #[arg(long, value_enum, value_name = "MODE", default_value_t = OnCollision::Error)]
     pub on_collision: OnCollision,
     /// The build volume W,D,H in mm from the origin, when the G-code does not say it (PrusaSlicer's
     /// bed_shape and max_print_height, Cura's machine settings, Griffin's machine name); every new
@@ -133,7 +133,7 @@ pub struct FilterArgs {
     /// How layers stand off the surface: `direction` (k layer heights against the projection
     /// direction, the paper's) or `normal` (along the surface's normal, so a lattice keeps its
     /// thickness on slopes; clipped where the offset would cross itself).
-    #[arg(long, value_enum, default_value_t = StackMode::Direction)]
+    #[arg(long, value_enum, value_name = "HOW", default_value_t = StackMode::Direction)]
     pub stack: StackMode,
     /// The order of a layer's paths: nearest (next the nearest path, from its nearer end) or
     /// given (as the patterns list them).
