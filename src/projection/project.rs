@@ -60,11 +60,13 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     let mut batch: Vec<DVec2> = Vec::with_capacity(BATCH);
     let mut path_ends: Vec<usize> = Vec::new();
     let mut run: Vec<Hit> = Vec::new();
-    let flush =
+    // The hits' buffer is kept from batch to batch: fresh memory each time costs page faults.
+    let mut hits: Vec<Option<Hit>> = Vec::with_capacity(BATCH);
+    let mut flush =
         |batch: &mut Vec<DVec2>, path_ends: &mut Vec<usize>, projection: &mut Projection, run: &mut Vec<Hit>| {
-            let hits: Vec<Option<Hit>> = batch.par_iter().with_min_len(4096).map(|q| index.first_hit(*q)).collect();
+            batch.par_iter().with_min_len(4096).map(|q| index.first_hit(*q)).collect_into_vec(&mut hits);
             let mut ends = path_ends.iter().peekable();
-            for (i, hit) in hits.into_iter().enumerate() {
+            for (i, hit) in hits.drain(..).enumerate() {
                 match hit {
                     Some(hit) => run.push(hit),
                     None => {
