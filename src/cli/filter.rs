@@ -17,7 +17,7 @@ use conformal::gcode::printed::PrintedTop;
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::{Footprint, Pattern};
 use conformal::projection::head::{self, SlopeStats};
-use conformal::projection::{Course, LayerPlan, MAX_POINTS, Stacking, stack_layers};
+use conformal::projection::{Course, Layer, LayerPlan, MAX_POINTS, Stacking, stack_layers};
 use glam::{DVec2, DVec3};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -315,6 +315,38 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     }
     let highest =
         layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
+    // The head against the pattern printed before each point, now that the print order is known.
+    let over_pattern = head::pattern_collisions(&layers, &frame, &args.head);
+    if !over_pattern.is_empty() {
+        let n = over_pattern.len();
+        report.collision_count += n;
+        let listed = |&(k, path, i, depth, part): &(usize, usize, usize, f64, &'static str)| CollisionReport {
+            position: layers[k].paths[path][i].to_array(),
+            depth_mm: depth,
+            part: if part == "cone" { "cone, over the pattern" } else { "cylinder, over the pattern" },
+            slope_deg: 0.0,
+        };
+        let worst = over_pattern.iter().max_by(|a, b| a.3.total_cmp(&b.3)).map(listed).expect("found some");
+        let room = MAX_LISTED.saturating_sub(report.collisions.len());
+        report.collisions.extend(over_pattern.iter().take(room).map(listed));
+        let [x, y, z] = worst.position;
+        let summary = format!(
+            "{n} points of the new layers would put the head into the pattern printed before them; the worst: {:.2} mm into the head's {} at X{x:.3} Y{y:.3} Z{z:.3}.",
+            worst.depth_mm, worst.part
+        );
+        match on_collision {
+            OnCollision::Error => {
+                refusal.get_or_insert(Error::Collision(format!(
+                    "{summary} Change the pattern, the layers or the head model (--head), or use --on-collision skip to leave those points out"
+                )));
+            }
+            OnCollision::Warn => eprintln!("conformal: warning: {summary}"),
+            OnCollision::Skip => {
+                eprintln!("conformal: left out: {summary}");
+                layers = without_points(layers, &over_pattern);
+            }
+        }
+    }
     if let Some(path) = &p.preview {
         let scene = Scene { index: &index, frame: &frame, offset, layers: &layers, max_slope_deg: max_slope };
         preview::write(path, &scene, &mut report)?;
@@ -414,6 +446,39 @@ fn keep_clear_of_the_printed_top(
         max: pick(1.0),
     };
     (report, printed)
+}
+
+/// The layers without the listed points, paths split there.
+fn without_points(layers: Vec<Layer>, points: &[(usize, usize, usize, f64, &'static str)]) -> Vec<Layer> {
+    let mut drop: std::collections::HashSet<(usize, usize, usize)> = points.iter().map(|p| (p.0, p.1, p.2)).collect();
+    layers
+        .into_iter()
+        .enumerate()
+        .map(|(k, layer)| {
+            let before = drop.len();
+            let mut paths = Vec::new();
+            for (p, path) in layer.paths.iter().cloned().enumerate() {
+                let mut piece = Vec::new();
+                for (i, point) in path.into_iter().enumerate() {
+                    if drop.remove(&(k, p, i)) {
+                        if piece.len() >= 2 {
+                            paths.push(std::mem::take(&mut piece));
+                        }
+                        piece.clear();
+                    } else {
+                        piece.push(point);
+                    }
+                }
+                if piece.len() >= 2 {
+                    paths.push(piece);
+                }
+            }
+            // Split paths no longer line up with the bead heights: a layer keeps its own only
+            // when nothing was dropped from it.
+            let bead_heights = if drop.len() == before { layer.bead_heights } else { None };
+            Layer { paths, bead_heights }
+        })
+        .collect()
 }
 
 fn record_fit(report: &mut Report, residual: f64, samples: usize, misfit: usize) {

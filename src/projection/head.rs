@@ -166,6 +166,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_pattern_printed_before_counts_as_an_obstacle() {
+        use crate::projection::Layer;
+        let frame = Frame::new(DVec3::NEG_Z).unwrap();
+        let head = Head::default();
+        // A path climbing 2 mm over 1 mm (63°), then the nozzle back down beside its top.
+        let climb: Vec<DVec3> = (0..=10).map(|i| DVec3::new(i as f64 * 0.1, 0.0, i as f64 * 0.2)).collect();
+        let beside = vec![DVec3::new(1.5, 0.0, 0.0), DVec3::new(3.0, 0.0, 0.0)];
+        let layers = vec![Layer { paths: vec![climb, beside], bead_heights: None }];
+        let found = pattern_collisions(&layers, &frame, &head);
+        // Along the climb the points printed before are lower: clear. Beside its top, 2 mm up
+        // at 0.5 mm away is 1.5 mm inside the cone.
+        assert!(found.iter().all(|f| f.1 == 1), "{found:?}");
+        let first = found.iter().find(|f| f.2 == 0).expect("the point beside the top");
+        assert!((first.3 - 1.5).abs() < 1e-9 && first.4 == "cone", "{first:?}");
+        // At 3 mm the climb's top, 2 mm up, is under the cone's 3 mm: clear.
+        assert!(found.iter().all(|f| f.2 != 1), "{found:?}");
+    }
+
+    #[test]
     fn the_default_head_has_a_cone_then_a_cylinder() {
         let head = Head::default();
         assert!((head.floor(2.0) - 2.0).abs() < 1e-12, "45°: as high as far");
@@ -268,4 +287,73 @@ pub fn without(runs: Vec<Vec<Hit>>, problems: &[Problem]) -> Vec<Vec<Hit>> {
         }
     }
     out
+}
+
+/// Where the head, at a point of the new layers, would meet what of the pattern was printed
+/// before it: (layer, path, point, depth, part) in print order.
+///
+/// The printed points go into a grid as they are laid (cells of 1 mm, each with its highest
+/// point); a point's check visits the cells within the head's radius whose highest point could
+/// reach the head's underside, and measures those points exactly. Neighbours along a path sit
+/// below the cone on any slope it clears, so only real overhangs of the pattern show.
+pub fn pattern_collisions(
+    layers: &[crate::projection::Layer],
+    frame: &Frame,
+    head: &Head,
+) -> Vec<(usize, usize, usize, f64, &'static str)> {
+    const CELL: f64 = 1.0;
+    let up = -frame.dir;
+    let all = || layers.iter().flat_map(|l| l.paths.iter().flatten());
+    let (lo, hi) = all().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(a, b), p| {
+        let q = frame.to_plane(*p);
+        (a.min(q), b.max(q))
+    });
+    if !lo.x.is_finite() {
+        return Vec::new();
+    }
+    let (nx, ny) = ((((hi.x - lo.x) / CELL).floor() as usize) + 1, (((hi.y - lo.y) / CELL).floor() as usize) + 1);
+    let mut cells: Vec<Vec<(DVec2, f64)>> = vec![Vec::new(); nx * ny];
+    let mut highest = vec![f64::NEG_INFINITY; nx * ny];
+    let cell_of =
+        |q: DVec2| ((((q.x - lo.x) / CELL) as usize).min(nx - 1), (((q.y - lo.y) / CELL) as usize).min(ny - 1));
+    let reach = (head.radius / CELL).ceil() as isize;
+    let mut found = Vec::new();
+    for (k, layer) in layers.iter().enumerate() {
+        for (p_index, path) in layer.paths.iter().enumerate() {
+            for (i, p) in path.iter().enumerate() {
+                let (q, h) = (frame.to_plane(*p), p.dot(up));
+                let (cx, cy) = cell_of(q);
+                let mut worst: Option<(f64, &'static str)> = None;
+                for dy in -reach..=reach {
+                    for dx in -reach..=reach {
+                        let (x, y) = (cx as isize + dx, cy as isize + dy);
+                        if x < 0 || y < 0 || x >= nx as isize || y >= ny as isize {
+                            continue;
+                        }
+                        let c = y as usize * nx + x as usize;
+                        let near = (dx.unsigned_abs().saturating_sub(1) as f64)
+                            .hypot(dy.unsigned_abs().saturating_sub(1) as f64)
+                            * CELL;
+                        if highest[c] - h <= head.floor(near) {
+                            continue;
+                        }
+                        for &(other, top) in &cells[c] {
+                            let r = other.distance(q);
+                            let above = top - h - head.floor(r);
+                            if above > 1e-3 && worst.is_none_or(|(w, _)| above > w) {
+                                worst = Some((above, head.part(r)));
+                            }
+                        }
+                    }
+                }
+                if let Some((depth, part)) = worst {
+                    found.push((k, p_index, i, depth, part));
+                }
+                let c = cy * nx + cx;
+                cells[c].push((q, h));
+                highest[c] = highest[c].max(h);
+            }
+        }
+    }
+    found
 }
