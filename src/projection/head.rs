@@ -312,36 +312,51 @@ pub fn pattern_collisions(
         return Vec::new();
     }
     let (nx, ny) = ((((hi.x - lo.x) / CELL).floor() as usize) + 1, (((hi.y - lo.y) / CELL).floor() as usize) + 1);
+    // Blocks of BLOCK × BLOCK cells keep their highest too, so a check passes over most of the
+    // head's reach a block at a time.
+    const BLOCK: usize = 4;
+    let (bx_n, by_n) = (nx.div_ceil(BLOCK), ny.div_ceil(BLOCK));
     let mut cells: Vec<Vec<(DVec2, f64)>> = vec![Vec::new(); nx * ny];
     let mut highest = vec![f64::NEG_INFINITY; nx * ny];
+    let mut block_highest = vec![f64::NEG_INFINITY; bx_n * by_n];
     let cell_of =
         |q: DVec2| ((((q.x - lo.x) / CELL) as usize).min(nx - 1), (((q.y - lo.y) / CELL) as usize).min(ny - 1));
-    let reach = (head.radius / CELL).ceil() as isize;
+    // The plane distance from q to the box of cells x0..x1 × y0..y1.
+    let nearest = |q: DVec2, x0: usize, x1: usize, y0: usize, y1: usize| {
+        let box_lo = lo + DVec2::new(x0 as f64, y0 as f64) * CELL;
+        let box_hi = lo + DVec2::new(x1 as f64, y1 as f64) * CELL;
+        q.clamp(box_lo, box_hi).distance(q)
+    };
+    let reach = (head.radius / (CELL * BLOCK as f64)).ceil() as isize + 1;
     let mut found = Vec::new();
     for (k, layer) in layers.iter().enumerate() {
         for (p_index, path) in layer.paths.iter().enumerate() {
             for (i, p) in path.iter().enumerate() {
                 let (q, h) = (frame.to_plane(*p), p.dot(up));
                 let (cx, cy) = cell_of(q);
+                let (bx, by) = ((cx / BLOCK) as isize, (cy / BLOCK) as isize);
                 let mut worst: Option<(f64, &'static str)> = None;
-                for dy in -reach..=reach {
-                    for dx in -reach..=reach {
-                        let (x, y) = (cx as isize + dx, cy as isize + dy);
-                        if x < 0 || y < 0 || x >= nx as isize || y >= ny as isize {
+                for y in (by - reach).max(0)..=(by + reach).min(by_n as isize - 1) {
+                    for x in (bx - reach).max(0)..=(bx + reach).min(bx_n as isize - 1) {
+                        let (x, y) = (x as usize, y as usize);
+                        let (x0, y0) = (x * BLOCK, y * BLOCK);
+                        let (x1, y1) = ((x0 + BLOCK).min(nx), (y0 + BLOCK).min(ny));
+                        if block_highest[y * bx_n + x] - h <= head.floor(nearest(q, x0, x1, y0, y1)) {
                             continue;
                         }
-                        let c = y as usize * nx + x as usize;
-                        let near = (dx.unsigned_abs().saturating_sub(1) as f64)
-                            .hypot(dy.unsigned_abs().saturating_sub(1) as f64)
-                            * CELL;
-                        if highest[c] - h <= head.floor(near) {
-                            continue;
-                        }
-                        for &(other, top) in &cells[c] {
-                            let r = other.distance(q);
-                            let above = top - h - head.floor(r);
-                            if above > 1e-3 && worst.is_none_or(|(w, _)| above > w) {
-                                worst = Some((above, head.part(r)));
+                        for cy2 in y0..y1 {
+                            for cx2 in x0..x1 {
+                                let c = cy2 * nx + cx2;
+                                if highest[c] - h <= head.floor(nearest(q, cx2, cx2 + 1, cy2, cy2 + 1)) {
+                                    continue;
+                                }
+                                for &(other, top) in &cells[c] {
+                                    let r = other.distance(q);
+                                    let above = top - h - head.floor(r);
+                                    if above > 1e-3 && worst.is_none_or(|(w, _)| above > w) {
+                                        worst = Some((above, head.part(r)));
+                                    }
+                                }
                             }
                         }
                     }
@@ -352,6 +367,8 @@ pub fn pattern_collisions(
                 let c = cy * nx + cx;
                 cells[c].push((q, h));
                 highest[c] = highest[c].max(h);
+                let b = (cy / BLOCK) * bx_n + cx / BLOCK;
+                block_highest[b] = block_highest[b].max(h);
             }
         }
     }
