@@ -17,7 +17,7 @@ use conformal::gcode::printed::PrintedTop;
 use conformal::mesh::{Frame, PlanarIndex};
 use conformal::pattern::{Footprint, Pattern};
 use conformal::projection::head::{self, SlopeStats};
-use conformal::projection::{Course, Layer, LayerPlan, MAX_POINTS, Stacking, stack_layers};
+use conformal::projection::{Course, Layer, LayerPlan, MAX_POINTS, Stacking, pieces, stack_layers};
 use glam::{DVec2, DVec3};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -457,21 +457,9 @@ fn without_points(layers: Vec<Layer>, points: &[(usize, usize, usize, f64, &'sta
         .map(|(k, layer)| {
             let before = drop.len();
             let mut paths = Vec::new();
-            for (p, path) in layer.paths.iter().cloned().enumerate() {
-                let mut piece = Vec::new();
-                for (i, point) in path.into_iter().enumerate() {
-                    if drop.remove(&(k, p, i)) {
-                        if piece.len() >= 2 {
-                            paths.push(std::mem::take(&mut piece));
-                        }
-                        piece.clear();
-                    } else {
-                        piece.push(point);
-                    }
-                }
-                if piece.len() >= 2 {
-                    paths.push(piece);
-                }
+            for (p, path) in layer.paths.into_iter().enumerate() {
+                let kept = path.into_iter().enumerate().map(|(i, point)| (!drop.remove(&(k, p, i))).then_some(point));
+                pieces(kept, &mut paths);
             }
             // Split paths no longer line up with the bead heights: a layer keeps its own only
             // when nothing was dropped from it.

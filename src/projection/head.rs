@@ -49,11 +49,31 @@ impl FromStr for Head {
 }
 
 impl Head {
+    /// The head's underside, with its trigonometry done once: the checks ask it at every point.
+    pub fn underside(&self) -> Underside {
+        let tan = self.cone_deg.to_radians().tan();
+        Underside { tan, cone_radius: self.cone_height * tan, cone_height: self.cone_height, radius: self.radius }
+    }
+
+    /// The steepest surface the cone clears: beyond it, the mandrel rises into the cone.
+    pub fn max_slope_deg(&self) -> f64 {
+        90.0 - self.cone_deg
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Underside {
+    tan: f64,
+    cone_radius: f64,
+    cone_height: f64,
+    radius: f64,
+}
+
+impl Underside {
     /// How high the head's underside is at plane distance r from its axis; infinite past it.
     pub fn floor(&self, r: f64) -> f64 {
-        let tan = self.cone_deg.to_radians().tan();
-        if r <= self.cone_height * tan {
-            r / tan
+        if r <= self.cone_radius {
+            r / self.tan
         } else if r <= self.radius {
             self.cone_height
         } else {
@@ -62,12 +82,7 @@ impl Head {
     }
 
     fn part(&self, r: f64) -> &'static str {
-        if r <= self.cone_height * self.cone_deg.to_radians().tan() { "cone" } else { "cylinder" }
-    }
-
-    /// The steepest surface the cone clears: beyond it, the mandrel rises into the cone.
-    pub fn max_slope_deg(&self) -> f64 {
-        90.0 - self.cone_deg
+        if r <= self.cone_radius { "cone" } else { "cylinder" }
     }
 }
 
@@ -83,17 +98,8 @@ pub fn intrusion(
     let q = frame.to_plane(tip);
     let tip_depth = frame.depth(tip);
     let mut worst: Option<(f64, &'static str)> = None;
-    let tan = head.cone_deg.to_radians().tan();
-    let cone_radius = head.cone_height * tan;
-    let floor = |r: f64| {
-        if r <= cone_radius {
-            r / tan
-        } else if r <= head.radius {
-            head.cone_height
-        } else {
-            f64::INFINITY
-        }
-    };
+    let under = head.underside();
+    let floor = |r: f64| under.floor(r);
     index.triangles_above(q, tip_depth, head.radius, floor, |id| {
         let corners = mesh.triangles[id as usize].corners();
         // The facet's highest corner at the facet's nearest: if that stays below the head,
@@ -104,12 +110,12 @@ pub fn intrusion(
         if highest <= floor(q.clamp(lo, hi).distance(q)) + 1e-3 {
             return;
         }
-        for p in samples(frame, &corners, q, cone_radius, head.radius) {
+        for p in samples(frame, &corners, q, under.cone_radius, head.radius) {
             let r = frame.to_plane(p).distance(q);
             let above = tip_depth - frame.depth(p) - floor(r);
             // A micrometre's grace: the surface under the tip itself touches the cone's point.
             if above > 1e-3 && worst.is_none_or(|(w, _)| above > w) {
-                worst = Some((above, head.part(r)));
+                worst = Some((above, under.part(r)));
             }
         }
     });
@@ -187,9 +193,10 @@ mod tests {
     #[test]
     fn the_default_head_has_a_cone_then_a_cylinder() {
         let head = Head::default();
-        assert!((head.floor(2.0) - 2.0).abs() < 1e-12, "45°: as high as far");
-        assert_eq!(head.floor(8.0), 5.0);
-        assert_eq!(head.floor(12.5), f64::INFINITY);
+        let under = head.underside();
+        assert!((under.floor(2.0) - 2.0).abs() < 1e-12, "45°: as high as far");
+        assert_eq!(under.floor(8.0), 5.0);
+        assert_eq!(under.floor(12.5), f64::INFINITY);
         assert_eq!(head.max_slope_deg(), 45.0);
         assert_eq!("30,4,10,25".parse::<Head>().unwrap().cone_height, 4.0);
         assert!("45,5,2,20".parse::<Head>().is_err(), "a cylinder narrower than the cone's top");
@@ -271,20 +278,7 @@ pub fn without(runs: Vec<Vec<Hit>>, problems: &[Problem]) -> Vec<Vec<Hit>> {
     }
     let mut out = Vec::new();
     for (run, bad) in runs.into_iter().zip(bad) {
-        let mut piece = Vec::new();
-        for (hit, bad) in run.into_iter().zip(bad) {
-            if bad {
-                if piece.len() >= 2 {
-                    out.push(std::mem::take(&mut piece));
-                }
-                piece.clear();
-            } else {
-                piece.push(hit);
-            }
-        }
-        if piece.len() >= 2 {
-            out.push(piece);
-        }
+        super::pieces(run.into_iter().zip(bad).map(|(hit, bad)| (!bad).then_some(hit)), &mut out);
     }
     out
 }
@@ -303,6 +297,7 @@ pub fn pattern_collisions(
 ) -> Vec<(usize, usize, usize, f64, &'static str)> {
     const CELL: f64 = 1.0;
     let up = -frame.dir;
+    let under = head.underside();
     let all = || layers.iter().flat_map(|l| l.paths.iter().flatten());
     let (lo, hi) = all().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(a, b), p| {
         let q = frame.to_plane(*p);
@@ -341,20 +336,20 @@ pub fn pattern_collisions(
                         let (x, y) = (x as usize, y as usize);
                         let (x0, y0) = (x * BLOCK, y * BLOCK);
                         let (x1, y1) = ((x0 + BLOCK).min(nx), (y0 + BLOCK).min(ny));
-                        if block_highest[y * bx_n + x] - h <= head.floor(nearest(q, x0, x1, y0, y1)) {
+                        if block_highest[y * bx_n + x] - h <= under.floor(nearest(q, x0, x1, y0, y1)) {
                             continue;
                         }
                         for cy2 in y0..y1 {
                             for cx2 in x0..x1 {
                                 let c = cy2 * nx + cx2;
-                                if highest[c] - h <= head.floor(nearest(q, cx2, cx2 + 1, cy2, cy2 + 1)) {
+                                if highest[c] - h <= under.floor(nearest(q, cx2, cx2 + 1, cy2, cy2 + 1)) {
                                     continue;
                                 }
                                 for &(other, top) in &cells[c] {
                                     let r = other.distance(q);
-                                    let above = top - h - head.floor(r);
+                                    let above = top - h - under.floor(r);
                                     if above > 1e-3 && worst.is_none_or(|(w, _)| above > w) {
-                                        worst = Some((above, head.part(r)));
+                                        worst = Some((above, under.part(r)));
                                     }
                                 }
                             }

@@ -1,6 +1,7 @@
 //! Stacking the projected runs into layers, in the order the nozzle takes them.
 
 use super::order::{PathOrder, Step, tour};
+use super::split::pieces;
 use super::strategy::Course;
 use crate::mesh::{Frame, Hit, PlanarIndex};
 use glam::DVec3;
@@ -106,21 +107,12 @@ pub fn stack_layers(
             let run = &runs[step.run];
             let hits: Vec<&Hit> = if step.reversed { run.iter().rev().collect() } else { run.iter().collect() };
             // Split where the offset is clipped, as at a miss.
-            let mut piece: Vec<DVec3> = Vec::with_capacity(hits.len());
-            for hit in hits {
-                if clear(hit, k) {
-                    piece.push(stand_off(hit, k));
-                } else {
-                    stack.clipped += 1;
-                    if piece.len() >= 2 {
-                        paths.push(std::mem::take(&mut piece));
-                    }
-                    piece.clear();
-                }
-            }
-            if piece.len() >= 2 {
-                paths.push(piece);
-            }
+            let placed = hits.into_iter().map(|hit| {
+                let kept = clear(hit, k).then(|| stand_off(hit, k));
+                stack.clipped += usize::from(kept.is_none());
+                kept
+            });
+            pieces(placed, &mut paths);
         }
         for path in &paths {
             stack.travel.add(here, path[0]);

@@ -5,11 +5,13 @@ pub mod head;
 mod layers;
 mod order;
 mod project;
+mod split;
 mod strategy;
 mod subdivide;
 
 pub use layers::{Layer, Stack, Stacking, Travel, joins, stack_layers};
 pub use order::{PathOrder, Step};
 pub use project::{MAX_POINTS, Projection, ProjectionError, project};
+pub use split::pieces;
 pub use strategy::{Course, LayerPlan, LayerStrategy, Source};
 pub use subdivide::subdivide;
