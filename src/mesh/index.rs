@@ -325,8 +325,10 @@ impl Grid {
 
     /// Cell coordinates are clamped, and computed the same way for boxes and points, so a point
     /// inside a triangle's box always falls in a cell the triangle was filed in.
+    /// The cast truncates and saturates (below the origin, and NaN, give 0): the floor of every
+    /// value that matters, without `floor`'s libm call on baseline x86-64.
     fn axis(&self, value: f64, origin: f64, n: usize) -> usize {
-        (((value - origin) / self.cell).floor().max(0.0) as usize).min(n - 1)
+        (((value - origin) / self.cell) as usize).min(n - 1)
     }
 
     fn span(&self, lo: DVec2, hi: DVec2) -> (std::ops::RangeInclusive<usize>, std::ops::RangeInclusive<usize>) {

@@ -1,4 +1,4 @@
-use super::subdivide;
+use super::subdivide::{subdivide, subdivided_len};
 use crate::mesh::{Hit, PlanarIndex};
 use crate::pattern::Path2;
 use glam::DVec2;
@@ -45,10 +45,8 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     if !(max_segment > 0.0 && max_segment.is_finite()) {
         return Err(ProjectionError::BadMaxSegment(max_segment));
     }
-    let points: f64 = paths
-        .iter()
-        .map(|p| 1.0 + p.windows(2).map(|w| (w[0].distance(w[1]) / max_segment).ceil().max(1.0)).sum::<f64>())
-        .sum();
+    let lengths: Vec<f64> = paths.iter().map(|p| subdivided_len(p, max_segment)).collect();
+    let points: f64 = lengths.iter().sum();
     if points > MAX_POINTS as f64 {
         return Err(ProjectionError::TooManyPoints { points, max_segment });
     }
@@ -81,9 +79,9 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
             batch.clear();
             path_ends.clear();
         };
-    for path in paths {
+    for (path, &length) in paths.iter().zip(&lengths) {
         // A run holds at most its path's points: growing it by doubling would copy it over and over.
-        run.reserve(path.len().min(BATCH));
+        run.reserve(length as usize);
         for q in subdivide(path, max_segment) {
             projection.points += 1;
             lo = lo.min(q);

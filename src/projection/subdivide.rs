@@ -1,32 +1,41 @@
-use crate::pattern::Path2;
+use glam::DVec2;
 
 /// Splits every segment longer than `max_segment` into equal parts, so that the nozzle, moving in
 /// straight lines between projected points, follows the surface (the paper's 0.5 mm).
 /// The new points lie on the original segments: the path keeps its shape in the plane.
-pub fn subdivide(path: &[glam::DVec2], max_segment: f64) -> Path2 {
-    let mut out = Vec::with_capacity(path.len());
-    out.extend(path.first());
-    for pair in path.windows(2) {
+///
+/// An iterator, not a new path: the caster takes the points as they come, and a copy of a
+/// million-point path costs more than casting it.
+pub fn subdivide(path: &[DVec2], max_segment: f64) -> impl Iterator<Item = DVec2> + '_ {
+    path.first().copied().into_iter().chain(path.windows(2).flat_map(move |pair| {
         let (a, b) = (pair[0], pair[1]);
-        let pieces = (a.distance(b) / max_segment).ceil().max(1.0) as usize;
-        for i in 1..pieces {
-            out.push(a.lerp(b, i as f64 / pieces as f64));
-        }
-        out.push(b);
-    }
-    out
+        let n = pieces(a, b, max_segment);
+        (1..=n).map(move |i| if i == n { b } else { a.lerp(b, i as f64 / n as f64) })
+    }))
+}
+
+/// How many points [`subdivide`] gives, without making them (in f64: a runaway request can
+/// exceed any integer).
+pub fn subdivided_len(path: &[DVec2], max_segment: f64) -> f64 {
+    path.first().map_or(0.0, |_| 1.0) + path.windows(2).map(|w| pieces(w[0], w[1], max_segment) as f64).sum::<f64>()
+}
+
+fn pieces(a: DVec2, b: DVec2, max_segment: f64) -> usize {
+    let exact = a.distance(b) / max_segment;
+    // A cast and a compare rather than `ceil`, which is a libm call on baseline x86-64.
+    let whole = exact as usize;
+    (whole + usize::from((whole as f64) < exact)).max(1)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::DVec2;
     use proptest::prelude::*;
 
     #[test]
     fn splits_long_segments_evenly_and_keeps_short_ones() {
         let path = [DVec2::ZERO, DVec2::new(1.0, 0.0), DVec2::new(1.0, 0.2)];
-        let out = subdivide(&path, 0.4);
+        let out: Vec<DVec2> = subdivide(&path, 0.4).collect();
         let xs: Vec<f64> = out.iter().map(|p| p.x).collect();
         assert_eq!(xs, [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0, 1.0]);
     }
@@ -38,7 +47,8 @@ mod tests {
             max in 0.05f64..5.0,
         ) {
             let path: Vec<DVec2> = raw.iter().map(|&(x, y)| DVec2::new(x, y)).collect();
-            let out = subdivide(&path, max);
+            let out: Vec<DVec2> = subdivide(&path, max).collect();
+            prop_assert_eq!(out.len() as f64, subdivided_len(&path, max));
             prop_assert!(out.windows(2).all(|w| w[0].distance(w[1]) <= max * (1.0 + 1e-12)));
             // Walk the original: every new point lies on the segment it came from.
             let mut k = 0;
