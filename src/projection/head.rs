@@ -86,36 +86,80 @@ impl Underside {
     }
 }
 
-/// How far the mandrel reaches into the head with the nozzle's tip at `tip` (mesh coordinates),
-/// and into which part; `None` when it stays clear.
+/// Within this plane distance of the nozzle's axis, the mandrel is checked at the path's points
+/// (every `--max-segment`); beyond it, at every position of the nozzle along the path. Near the
+/// axis the mandrel is the surface the nozzle follows a layer height above, where a bound over a
+/// whole segment would flag every slope near the cone's limit; farther out are the rims, walls and
+/// bumps that a heater block meets between two points.
+pub const NEAR_AXIS: f64 = 1.0;
+
+/// The nozzle positions one check stands for: its tip, and how far along the path (in the plane)
+/// and how low the positions it stands for go, up to where the next check's begin.
+#[derive(Debug, Clone, Copy)]
+pub struct Sweep {
+    pub tip: DVec3,
+    pub reach: f64,
+    pub lowest_depth: f64,
+}
+
+impl Sweep {
+    /// The positions from `tip` halfway to each neighbour along the straight moves between them.
+    fn halfway(frame: &Frame, tip: DVec3, neighbours: impl Iterator<Item = DVec3>) -> Self {
+        let mut sweep = Sweep { tip, reach: 0.0, lowest_depth: frame.depth(tip) };
+        let q = frame.to_plane(tip);
+        for n in neighbours {
+            let mid = (tip + n) * 0.5;
+            sweep.reach = sweep.reach.max(frame.to_plane(mid).distance(q));
+            sweep.lowest_depth = sweep.lowest_depth.max(frame.depth(mid));
+        }
+        sweep
+    }
+}
+
+/// How far the mandrel reaches into the head at any nozzle position of `sweep`, and into which
+/// part; `None` when it stays clear.
+///
+/// A mandrel point at plane distance r from the sweep's tip is at least r − reach from the axis
+/// at any of its positions, and the head is never lower than its lowest: beyond [`NEAR_AXIS`],
+/// the head's underside is taken `reach` narrower and at the lowest tip, which bounds every
+/// position. The bound is above the truth by up to `reach` (1 / tan of the cone's angle, plus the
+/// path's rise): a caller refines with shorter sweeps where it reports a collision.
 pub fn intrusion(
     index: &PlanarIndex,
     mesh: &Mesh,
     frame: &Frame,
     head: &Head,
-    tip: DVec3,
+    sweep: Sweep,
 ) -> Option<(f64, &'static str)> {
-    let q = frame.to_plane(tip);
-    let tip_depth = frame.depth(tip);
-    let mut worst: Option<(f64, &'static str)> = None;
+    let q = frame.to_plane(sweep.tip);
+    let tip_depth = frame.depth(sweep.tip);
+    let (low, shift) = (sweep.lowest_depth, sweep.reach);
     let under = head.underside();
-    let floor = |r: f64| under.floor(r);
-    index.triangles_above(q, tip_depth, head.radius, floor, |id| {
+    // Below both underside the near and the far check use, and not decreasing: for pruning.
+    let envelope = |r: f64| under.floor((r - shift).max(0.0));
+    let above = |p: DVec3, r: f64| {
+        if r > NEAR_AXIS + shift {
+            (low - frame.depth(p) - under.floor(r - shift), under.part(r - shift))
+        } else {
+            (tip_depth - frame.depth(p) - under.floor(r), under.part(r))
+        }
+    };
+    let mut worst: Option<(f64, &'static str)> = None;
+    index.triangles_above(q, low, head.radius + shift, envelope, |id| {
         let corners = mesh.triangles[id as usize].corners();
         // The facet's highest corner at the facet's nearest: if that stays below the head,
         // so does all of it.
         let plane = corners.map(|p| frame.to_plane(p));
         let (lo, hi) = (plane[0].min(plane[1]).min(plane[2]), plane[0].max(plane[1]).max(plane[2]));
-        let highest = corners.iter().map(|p| tip_depth - frame.depth(*p)).fold(f64::NEG_INFINITY, f64::max);
-        if highest <= floor(q.clamp(lo, hi).distance(q)) + 1e-3 {
+        let highest = corners.iter().map(|p| low - frame.depth(*p)).fold(f64::NEG_INFINITY, f64::max);
+        if highest <= envelope(q.clamp(lo, hi).distance(q)) + 1e-3 {
             return;
         }
-        for p in samples(frame, &corners, q, under.cone_radius, head.radius) {
-            let r = frame.to_plane(p).distance(q);
-            let above = tip_depth - frame.depth(p) - floor(r);
+        for p in samples(frame, &corners, q, under.cone_radius, head.radius, shift) {
+            let (depth, part) = above(p, frame.to_plane(p).distance(q));
             // A micrometre's grace: the surface under the tip itself touches the cone's point.
-            if above > 1e-3 && worst.is_none_or(|(w, _)| above > w) {
-                worst = Some((above, under.part(r)));
+            if depth > 1e-3 && worst.is_none_or(|(w, _)| depth > w) {
+                worst = Some((depth, part));
             }
         }
     });
@@ -127,7 +171,14 @@ pub fn intrusion(
 /// Over a flat facet, height above the tip less the cone's underside is concave, so its maximum
 /// lies at the point nearest `q`, at a corner, or uphill from `q` where the facet rises faster
 /// than the cone: the points of the facet nearest to steps uphill from `q` cover those.
-fn samples(frame: &Frame, corners: &[DVec3; 3], q: DVec2, cone_radius: f64, reach: f64) -> impl Iterator<Item = DVec3> {
+fn samples(
+    frame: &Frame,
+    corners: &[DVec3; 3],
+    q: DVec2,
+    cone_radius: f64,
+    reach: f64,
+    shift: f64,
+) -> impl Iterator<Item = DVec3> {
     let plane = corners.map(|p| frame.to_plane(p));
     let height = corners.map(|p| -frame.depth(p));
     let (e1, e2) = (plane[1] - plane[0], plane[2] - plane[0]);
@@ -141,10 +192,16 @@ fn samples(frame: &Frame, corners: &[DVec3; 3], q: DVec2, cone_radius: f64, reac
     };
     let direction = uphill.normalize_or_zero();
     // Along the way uphill, the gap to a straight cone changes at one rate: its extremes are at
-    // the ends, the cone's rim and the cylinder's; the midpoints cover facets that end between.
+    // the ends, the cone's rim and the cylinder's (each `shift` farther out for a narrowed
+    // underside, and where the near check gives way to it); the midpoints cover facets that end
+    // between.
     let steps = [0.0, 0.5 * cone_radius, cone_radius, 0.5 * (cone_radius + reach), reach];
+    let kinks = steps.map(|t| t + shift);
     let corners = *corners;
-    corners.into_iter().chain(steps.into_iter().map(move |t| nearest_in_plane(frame, &corners, q + direction * t)))
+    let near = [NEAR_AXIS, NEAR_AXIS + shift];
+    corners.into_iter().chain(
+        steps.into_iter().chain(kinks).chain(near).map(move |t| nearest_in_plane(frame, &corners, q + direction * t)),
+    )
 }
 
 /// The point of a triangle nearest to plane point `q` as the plane sees it, on the triangle.
@@ -191,6 +248,39 @@ mod tests {
     }
 
     #[test]
+    fn a_post_met_only_between_two_points_is_found() {
+        use crate::mesh::Triangle;
+        use glam::Vec3;
+        let frame = Frame::new(DVec3::NEG_Z).unwrap();
+        let quad = |x0: f32, y0: f32, x1: f32, y1: f32, z: f32| {
+            let [a, b, c, d] = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)].map(|(x, y)| Vec3::new(x, y, z));
+            [Triangle([a, b, c]), Triangle([a, c, d])]
+        };
+        // A floor, and an 8 mm post whose top is 12.02 mm from the path's two points but 11.98 mm
+        // from the middle of the move between them: only there is it under the heater block.
+        let mut triangles = quad(-20.0, -20.0, 20.0, 20.0, 0.0).to_vec();
+        triangles.extend(quad(0.99, 11.98, 1.01, 12.0, 8.0));
+        let mesh = Mesh { triangles, degenerate_dropped: 0 };
+        let index = PlanarIndex::build(&mesh, frame);
+        let hit = |x: f64| Hit { point: DVec3::new(x, 0.0, 0.0), normal: DVec3::Z, triangle: 0 };
+        let runs = vec![vec![hit(0.0), hit(2.0)]];
+        let head = Head::default();
+        for run in &runs[0] {
+            let tip = run.point + DVec3::Z * 0.2;
+            let at_the_point = Sweep { tip, reach: 0.0, lowest_depth: frame.depth(tip) };
+            assert_eq!(intrusion(&index, &mesh, &frame, &head, at_the_point), None, "clear at the points themselves");
+        }
+        let (problems, _) = check(&runs, &index, &mesh, &frame, &head, 45.0, 0.2);
+        assert!(!problems.is_empty(), "the move between them passes the post");
+        for p in &problems {
+            let (depth, part) = p.intrusion.unwrap();
+            assert_eq!(part, "cylinder");
+            // 8 mm of post less the tip's 0.2 and the cylinder's 5, within the refinement's bound.
+            assert!((depth - 2.8).abs() < 0.06, "{depth}");
+        }
+    }
+
+    #[test]
     fn the_default_head_has_a_cone_then_a_cylinder() {
         let head = Head::default();
         let under = head.underside();
@@ -232,13 +322,22 @@ pub fn check(
     use rayon::prelude::*;
     let points: Vec<(usize, usize, &Hit)> =
         runs.iter().enumerate().flat_map(|(r, run)| run.iter().enumerate().map(move |(i, h)| (r, i, h))).collect();
+    let tip_of = |hit: &Hit| hit.point - frame.dir * layer_height;
     let checked: Vec<(f64, Option<Problem>)> = points
         .par_iter()
         .with_min_len(256)
         .map(|&(run, point, hit)| {
-            let tip = hit.point - frame.dir * layer_height;
+            let tip = tip_of(hit);
+            let neighbours: Vec<DVec3> = [point.checked_sub(1), Some(point + 1)]
+                .into_iter()
+                .flatten()
+                .filter_map(|i| runs[run].get(i))
+                .map(tip_of)
+                .collect();
             let slope = slope_deg(hit, frame);
-            let intrusion = intrusion(index, mesh, frame, head, tip);
+            let whole = Sweep::halfway(frame, tip, neighbours.iter().copied());
+            let intrusion = intrusion(index, mesh, frame, head, whole)
+                .and_then(|_| refined(index, mesh, frame, head, tip, &neighbours));
             let too_steep = slope > max_slope_deg + 1e-9;
             let problem = (intrusion.is_some() || too_steep).then_some(Problem {
                 run,
@@ -259,6 +358,33 @@ pub fn check(
     }
     stats.mean_deg /= checked.len().max(1) as f64;
     (checked.into_iter().filter_map(|(_, p)| p).collect(), stats)
+}
+
+/// Where a point's whole sweep reported a collision: the worst of shorter sweeps along the moves
+/// to its neighbours (0.05 mm apart, up to halfway), whose bounds are tight to about 0.05 mm.
+fn refined(
+    index: &PlanarIndex,
+    mesh: &Mesh,
+    frame: &Frame,
+    head: &Head,
+    tip: DVec3,
+    neighbours: &[DVec3],
+) -> Option<(f64, &'static str)> {
+    const STEP: f64 = 0.05;
+    let mut worst: Option<(f64, &'static str)> = None;
+    for &n in neighbours {
+        let half = frame.to_plane(tip).distance(frame.to_plane(n)) * 0.5;
+        let steps = (half / STEP).ceil().max(1.0) as usize;
+        let at = |k: usize| tip.lerp(n, 0.5 * k as f64 / steps as f64);
+        for k in 0..=steps {
+            let ends = [at(k.saturating_sub(1)), at(k + 1)];
+            let sweep = Sweep::halfway(frame, at(k), ends.into_iter());
+            if let Some(found) = intrusion(index, mesh, frame, head, sweep) {
+                worst = worst.filter(|w| w.0 >= found.0).or(Some(found));
+            }
+        }
+    }
+    worst
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
