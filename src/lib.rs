@@ -4,8 +4,10 @@
 //! The modules follow the pipeline, and data flows one way through them:
 //! [`mesh`] reads the STL and indexes it, [`pattern`] makes the 2-D paths, [`projection`] drops
 //! them onto the mesh and stacks layers, [`gcode`] reads the mandrel's G-code, places the mesh on
-//! its bed, emits the new layers and splices them in. The binary's `cli` only wires these together.
+//! its bed, emits the new layers and splices them in. [`cli`] only wires these together, for the
+//! binary and for the fuzz targets, which drive the whole filter in-process.
 
+pub mod cli;
 pub mod error;
 pub mod gcode;
 pub mod mesh;

@@ -1,11 +1,9 @@
 //! The `conformal` binary: parses the command line, runs the job, prints any error once.
 
-mod cli;
-
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    match cli::run() {
+    match conformal::cli::run(std::env::args_os()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("conformal: {error}");

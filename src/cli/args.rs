@@ -1,6 +1,6 @@
+use crate::projection::head::Head;
+use crate::projection::{LayerStrategy, PathOrder};
 use clap::{Args, Parser};
-use conformal::projection::head::Head;
-use conformal::projection::{LayerStrategy, PathOrder};
 use glam::DVec3;
 use std::path::PathBuf;
 
@@ -15,8 +15,9 @@ pub enum Invocation {
     Patterns,
 }
 
-pub fn parse() -> Invocation {
-    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+/// The invocation `args` ask for (the program's name first, as in `std::env::args_os`).
+pub fn parse(args: impl IntoIterator<Item = std::ffi::OsString>) -> Invocation {
+    let mut args: Vec<std::ffi::OsString> = args.into_iter().collect();
     match args.get(1).and_then(|a| a.to_str()) {
         Some("project") => {
             args.remove(1);

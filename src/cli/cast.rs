@@ -1,10 +1,10 @@
 //! Placing patterns over the footprint and casting them onto the mesh, for both jobs.
 
 use super::report::Report;
-use conformal::Error;
-use conformal::mesh::{Frame, Hit, PlanarIndex};
-use conformal::pattern::{Footprint, Pattern};
-use conformal::projection::project;
+use crate::Error;
+use crate::mesh::{Frame, Hit, PlanarIndex};
+use crate::pattern::{Footprint, Pattern};
+use crate::projection::project;
 use glam::DVec2;
 
 /// The runs of `patterns`, turned `turn_deg`, in mesh coordinates. The patterns are placed in the

@@ -8,16 +8,16 @@ use super::output::{write_file_with, write_output};
 use super::preview::{self, Scene};
 use super::report::{CollisionReport, GapReport, MandrelReport, Report, Timings};
 use super::slic3r_env;
-use conformal::Error;
-use conformal::gcode::Mandrel;
-use conformal::gcode::assemble::{Combined, Piece, PrintSettings, combine};
-use conformal::gcode::mandrel::Bed;
-use conformal::gcode::placement::{PlacementError, check_fit, detect_offset};
-use conformal::gcode::printed::PrintedTop;
-use conformal::mesh::{Frame, PlanarIndex};
-use conformal::pattern::{Footprint, Pattern};
-use conformal::projection::head::{self, SlopeStats};
-use conformal::projection::{Course, Layer, LayerPlan, MAX_POINTS, Stacking, pieces, stack_layers};
+use crate::Error;
+use crate::gcode::Mandrel;
+use crate::gcode::assemble::{Combined, Piece, PrintSettings, combine};
+use crate::gcode::mandrel::Bed;
+use crate::gcode::placement::{PlacementError, check_fit, detect_offset};
+use crate::gcode::printed::PrintedTop;
+use crate::mesh::{Frame, PlanarIndex};
+use crate::pattern::{Footprint, Pattern};
+use crate::projection::head::{self, SlopeStats};
+use crate::projection::{Course, Layer, LayerPlan, MAX_POINTS, Stacking, pieces, stack_layers};
 use glam::{DVec2, DVec3};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -404,7 +404,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
 /// top (from its own G-code: the stair steps stand above the smooth STL on slopes), and says how
 /// the gap was spread before.
 fn keep_clear_of_the_printed_top(
-    sources: &mut [Vec<Vec<conformal::mesh::Hit>>],
+    sources: &mut [Vec<Vec<crate::mesh::Hit>>],
     file: &[u8],
     mandrel: &Mandrel,
     offset: DVec3,

@@ -1,8 +1,8 @@
 //! Reading the job's inputs, each error naming the file.
 
-use conformal::Error;
-use conformal::mesh::{Mesh, read_stl};
-use conformal::pattern::Pattern;
+use crate::Error;
+use crate::mesh::{Mesh, read_stl};
+use crate::pattern::Pattern;
 use std::io::Read;
 use std::path::Path;
 

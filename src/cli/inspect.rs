@@ -5,7 +5,7 @@ use super::args::{FilterArgs, OnCollision};
 use super::filter::prepare;
 use super::inputs::display;
 use super::output::write_output;
-use conformal::Error;
+use crate::Error;
 use std::fmt::Write as _;
 
 pub fn run(args: &FilterArgs) -> Result<(), Error> {

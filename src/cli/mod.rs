@@ -11,15 +11,17 @@ mod project;
 mod report;
 mod slic3r_env;
 
-use conformal::Error;
+use crate::Error;
 
-pub fn run() -> Result<(), Error> {
-    match args::parse() {
+/// Runs the command line `args` (the program's name first): the binary passes its own; the fuzz
+/// targets drive the whole filter this way in-process.
+pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<(), Error> {
+    match args::parse(args) {
         args::Invocation::Project(args) => project::run(&args),
         args::Invocation::Filter(args) => filter::run(&args),
         args::Invocation::Inspect(args) => inspect::run(&args),
         args::Invocation::Patterns => {
-            print!("{}", conformal::pattern::catalog::listing());
+            print!("{}", crate::pattern::catalog::listing());
             Ok(())
         }
     }

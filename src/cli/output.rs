@@ -1,7 +1,7 @@
 //! Writing results without ever leaving a half-written file: a named path is written to a
 //! temporary file beside it and renamed over it; stdout gets the bytes only once they all exist.
 
-use conformal::Error;
+use crate::Error;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;

@@ -3,9 +3,9 @@
 //! point where the head would meet the mandrel (or the slope is too steep) marked red.
 
 use super::report::{CollisionReport, PreviewMap, Report};
-use conformal::Error;
-use conformal::mesh::{Frame, PlanarIndex};
-use conformal::projection::Layer;
+use crate::Error;
+use crate::mesh::{Frame, PlanarIndex};
+use crate::projection::Layer;
 use glam::{DVec2, DVec3};
 use plotters::coord::Shift;
 use plotters::prelude::*;

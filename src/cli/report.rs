@@ -1,7 +1,7 @@
 //! The `--report` JSON: what the run found and did, for people and for other tools.
 
-use conformal::gcode::{Dialect, Mandrel};
-use conformal::projection::Travel;
+use crate::gcode::{Dialect, Mandrel};
+use crate::projection::Travel;
 use serde::Serialize;
 
 #[derive(Debug, Default, Serialize)]
@@ -47,11 +47,11 @@ pub struct Report {
     /// Points left out where `--stack normal`'s offset would cross itself.
     pub clipped: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub slope: Option<conformal::projection::head::SlopeStats>,
+    pub slope: Option<crate::projection::head::SlopeStats>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub head: Option<conformal::projection::head::Head>,
+    pub head: Option<crate::projection::head::Head>,
     /// The build volume every new move was checked against, if known.
-    pub bed: Option<conformal::gcode::mandrel::Bed>,
+    pub bed: Option<crate::gcode::mandrel::Bed>,
     pub offset: [f64; 3],
     /// "detected", "given", or "none" for `project`, which works in the mesh's coordinates.
     pub offset_source: &'static str,

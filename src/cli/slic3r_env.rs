@@ -1,7 +1,7 @@
 //! PrusaSlicer (and SuperSlicer, OrcaSlicer) run post-processing commands with every setting in
 //! the environment as `SLIC3R_<KEY>`: the defaults of `--in-place` runs, before the file's own.
 
-use conformal::gcode::mandrel::SlicerDefaults;
+use crate::gcode::mandrel::SlicerDefaults;
 
 fn number(key: &str) -> Option<f64> {
     let value = std::env::var(format!("SLIC3R_{key}")).ok()?;

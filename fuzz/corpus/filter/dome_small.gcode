@@ -1,0 +1,1 @@
+../../../tests/fixtures/dome_small.gcode

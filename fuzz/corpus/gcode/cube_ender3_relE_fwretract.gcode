@@ -1,0 +1,1 @@
+../../../tests/fixtures/cube_ender3_relE_fwretract.gcode

@@ -1,0 +1,1 @@
+../../../tests/fixtures/lattice.gcode

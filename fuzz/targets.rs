@@ -1,0 +1,118 @@
+//! The fuzz targets' bodies, shared by cargo-fuzz (fuzz_targets/, nightly and libFuzzer) and by
+//! the stable harness that runs them over the committed corpus and damaged copies of the
+//! fixtures in `cargo test` (tests/fuzzed_inputs.rs). Each must return, never panic, on any bytes;
+//! where the input is accepted, what comes out must hold up.
+#![allow(dead_code)]
+
+use conformal::gcode::Mandrel;
+use conformal::gcode::placement::{check_fit, detect_offset};
+use conformal::mesh::{Frame, PlanarIndex, read_stl};
+use conformal::pattern::{Footprint, Pattern};
+use glam::{DVec2, DVec3};
+use std::path::PathBuf;
+
+/// The checkout's root, from either crate.
+fn repo(path: &str) -> PathBuf {
+    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let root = if here.join("examples").is_dir() { here } else { here.join("..") };
+    root.join(path)
+}
+
+/// The mandrel reader, and placement against the example saddle's box and index.
+pub fn gcode(data: &[u8]) {
+    let Ok(mandrel) = Mandrel::read(data) else { return };
+    let _ = (mandrel.bed(), mandrel.defaults(), mandrel.setting("layer_height"));
+    assert!(mandrel.insertion <= data.len(), "the insertion point lies in the file");
+    let mesh = read_stl(&std::fs::read(repo("examples/saddle.stl")).unwrap()).unwrap();
+    let index = PlanarIndex::build(&mesh, Frame::new(DVec3::NEG_Z).unwrap());
+    if let Ok(offset) = detect_offset(&mandrel, mesh.bounds().unwrap(), 0.2) {
+        let _ = check_fit(&mandrel, &index, offset, 0.4, 0.2);
+    }
+}
+
+/// The STL reader, then the index over what it read and rays across its footprint.
+pub fn stl(data: &[u8]) {
+    let Ok(mesh) = read_stl(data) else { return };
+    for direction in [DVec3::NEG_Z, DVec3::new(0.3, -0.2, -1.0)] {
+        let index = PlanarIndex::build(&mesh, Frame::new(direction).unwrap());
+        let (lo, hi) = index.footprint();
+        for i in 0..=8 {
+            for j in 0..=8 {
+                let q = DVec2::new(lo.x + (hi.x - lo.x) * i as f64 / 8.0, lo.y + (hi.y - lo.y) * j as f64 / 8.0);
+                if let Some(hit) = index.first_hit(q) {
+                    assert!((hit.triangle as usize) < mesh.triangles.len());
+                    assert!(hit.point.is_finite() && hit.normal.is_finite(), "{hit:?}");
+                }
+            }
+        }
+    }
+}
+
+/// A pattern spec, drawn over a 40 mm footprint.
+pub fn pattern_spec(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    // Files are the next target's; here a spec naming one only gets as far as opening it.
+    let Ok(pattern) = Pattern::parse(text) else { return };
+    // Hilbert curves of order 9 to 12 (262k to 16.8M points) are valid and only big: drawn under
+    // the sanitizer they take seconds each, time the fuzzer spends better elsewhere.
+    let spec = conformal::pattern::Spec::parse(text).unwrap();
+    if spec.name == "hilbert" && spec.get("order").and_then(|o| o.parse::<u32>().ok()).is_some_and(|o| o > 8) {
+        return;
+    }
+    draw(&pattern);
+}
+
+fn draw(pattern: &Pattern) {
+    let footprint = Footprint { min: DVec2::splat(-20.0), max: DVec2::splat(20.0) };
+    if let Ok(paths) = pattern.paths(&footprint, &Frame::new(DVec3::NEG_Z).unwrap(), 30.0) {
+        assert!(paths.iter().flatten().all(|p| p.is_finite()), "a drawn point is not finite");
+    }
+}
+
+/// A points file, an SVG or a planar G-code (the first byte chooses), read as a pattern.
+pub fn pattern_files(data: &[u8]) {
+    let Some((&kind, bytes)) = data.split_first() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (name, spec) = match kind % 4 {
+        0 => ("p.csv", "points:file={}"),
+        1 => ("p.svg", "svg:file={}"),
+        2 => ("p.gcode", "gcode:file={},layer=all"),
+        _ => ("p.gcode", "gcode:file={},layer=1"),
+    };
+    let path = dir.path().join(name);
+    std::fs::write(&path, bytes).unwrap();
+    let spec = spec.replace("{}", path.to_str().unwrap());
+    if let Ok(pattern) = Pattern::parse(&spec) {
+        draw(&pattern);
+    }
+}
+
+/// The whole filter on the small dome: an error, or a file that reads back as G-code with
+/// the new layer, and no file at all after an error.
+pub fn filter(data: &[u8]) {
+    let dir = tempfile::tempdir().unwrap();
+    let (input, output) = (dir.path().join("in.gcode"), dir.path().join("out.gcode"));
+    std::fs::write(&input, data).unwrap();
+    let mesh = repo("tests/fixtures/dome_small.stl");
+    let args = [
+        "conformal",
+        "--mesh",
+        mesh.to_str().unwrap(),
+        "--pattern",
+        "hilbert:order=3,size=6",
+        "--on-collision",
+        "warn",
+        input.to_str().unwrap(),
+        "-o",
+        output.to_str().unwrap(),
+    ];
+    match conformal::cli::run(args.map(std::ffi::OsString::from)) {
+        Ok(()) => {
+            let before = Mandrel::read(data).expect("the filter read it");
+            let written = std::fs::read(&output).unwrap();
+            let after = Mandrel::read(&written).expect("the output reads back as G-code");
+            assert_eq!(after.layers, before.layers + 1, "one layer added");
+        }
+        Err(_) => assert!(!output.exists(), "an error left {}", output.display()),
+    }
+}
