@@ -3,7 +3,7 @@
 //! The `gcode` crate is not used: it cannot reproduce a file, reads numbers as f32 (absolute E
 //! loses millimetres over a print), misreads `X1e-3`, and runs at ≈40 MB/s against ≈540 here.
 
-use memchr::memchr;
+use memchr::{memchr, memchr2};
 
 /// One line of the file: `text` without its ending, `end` the offset just past its ending.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,11 +19,19 @@ impl<'a> Line<'a> {
         &file[self.start + self.text.len()..self.end]
     }
 
-    /// The part before any `;` comment.
+    /// The command: the part before any `;` comment, without the line number (`N123 `) and
+    /// checksum (`*71`) that a host adds for the serial line and some files keep.
     pub fn code(&self) -> &'a [u8] {
-        match memchr(b';', self.text) {
+        let code = match memchr2(b';', b'*', self.text) {
             Some(i) => &self.text[..i],
             None => self.text,
+        };
+        match code.first() {
+            Some(b'N' | b'n') => {
+                let digits = code[1..].iter().take_while(|c| c.is_ascii_digit()).count();
+                if digits > 0 { &code[1 + digits..] } else { code }
+            }
+            _ => code,
         }
     }
 
@@ -33,8 +41,10 @@ impl<'a> Line<'a> {
     }
 }
 
+/// The file's lines. A UTF-8 byte-order mark before the first belongs to no line (it still
+/// passes through: files are copied by byte ranges, not by lines).
 pub fn lines(file: &[u8]) -> impl Iterator<Item = Line<'_>> {
-    let mut at = 0;
+    let mut at = if file.starts_with(b"\xEF\xBB\xBF") { 3 } else { 0 };
     std::iter::from_fn(move || {
         if at >= file.len() {
             return None;
@@ -164,6 +174,16 @@ mod tests {
         assert_eq!((all[0].text, all[0].ending(file)), (&b"G1 X1"[..], &b"\r\n"[..]));
         assert_eq!((all[1].text, all[1].ending(file)), (&b"G1 X2"[..], &b"\n"[..]));
         assert_eq!((all[2].text, all[2].ending(file), all[2].end), (&b";last"[..], &b""[..], file.len()));
+    }
+
+    #[test]
+    fn a_byte_order_mark_line_numbers_and_checksums_are_not_code() {
+        let file = b"\xEF\xBB\xBF;FLAVOR:Marlin\nN12 G1 X1.5 E2*71 ; note\nn3 g1 x2\nN G1";
+        let all: Vec<_> = lines(file).collect();
+        assert_eq!(all[0].comment(), Some(&b"FLAVOR:Marlin"[..]));
+        assert_eq!(all[1].code(), b" G1 X1.5 E2");
+        assert_eq!(all[2].code(), b" g1 x2");
+        assert_eq!(all[3].code(), b"N G1", "an N without digits is left to the reader");
     }
 
     #[test]
