@@ -21,8 +21,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<(), Err
         args::Invocation::Filter(args) => filter::run(&args),
         args::Invocation::Inspect(args) => inspect::run(&args),
         args::Invocation::Patterns => {
-            print!("{}", crate::pattern::catalog::listing());
-            Ok(())
+            output::write_output(None, |w| w.write_all(crate::pattern::catalog::listing().as_bytes()))
         }
     }
 }

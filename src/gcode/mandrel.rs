@@ -6,6 +6,7 @@
 use super::cura_settings;
 use super::machine::{Action, MachineState};
 use super::scan::{self, Line};
+use super::walls::OuterWalls;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::ops::Range;
@@ -112,7 +113,7 @@ pub struct Mandrel {
     pub elapsed_s: f64,
     pub retraction: Option<Retraction>,
     /// Extruded segments of the outer walls, in G-code coordinates.
-    pub outer_walls: Vec<[DVec3; 2]>,
+    pub outer_walls: OuterWalls,
     pub prusa_stats: PrusaStats,
     /// The resolved width PrusaSlicer states in its header.
     pub external_perimeter_width: Option<f64>,
@@ -315,7 +316,7 @@ struct Reader<'f> {
     state: Option<MachineState>,
     retraction: Option<Retraction>,
     outer_wall: bool,
-    outer_walls: Vec<[DVec3; 2]>,
+    outer_walls: OuterWalls,
     prusa: bool,
     in_prusa_config: bool,
     prusa_settings: HashMap<String, String>,
@@ -683,12 +684,12 @@ mod tests {
         // A wall arc about (10, 10) from (15, 10), counter-clockwise half way round to (5, 10).
         let file = b";LAYER:0\n;TYPE:WALL-OUTER\nG0 X15 Y10 Z0.2\nG3 X5 Y10 I-5 J0 E1\n;TIME_ELAPSED:1\n";
         let mandrel = Mandrel::read(file).unwrap();
-        assert!(mandrel.outer_walls.len() > 20, "{} chords", mandrel.outer_walls.len());
-        for [a, b] in &mandrel.outer_walls {
+        assert!(mandrel.outer_walls.count > 20, "{} chords", mandrel.outer_walls.count);
+        for [a, b] in &mandrel.outer_walls.sample {
             assert!((a.truncate().distance(glam::DVec2::splat(10.0)) - 5.0).abs() < 1e-9);
             assert!(b.y >= 10.0 - 1e-9, "counter-clockwise from (15, 10) passes above the centre");
         }
-        assert_eq!(mandrel.outer_walls.last().unwrap()[1], DVec3::new(5.0, 10.0, 0.2));
+        assert_eq!(mandrel.outer_walls.sample.last().unwrap()[1], DVec3::new(5.0, 10.0, 0.2));
     }
 
     #[test]

@@ -9,5 +9,6 @@ pub mod mandrel;
 pub mod placement;
 pub mod printed;
 pub mod scan;
+pub mod walls;
 
 pub use mandrel::{Dialect, GcodeError, Mandrel};

@@ -40,9 +40,7 @@ pub struct Fit {
 
 /// STL + offset = G-code coordinates.
 pub fn detect_offset(mandrel: &Mandrel, mesh: Bounds, initial_layer_height: f64) -> Result<DVec3, PlacementError> {
-    let mut points = mandrel.outer_walls.iter().flatten();
-    let first = points.next().ok_or(PlacementError::NoWalls)?;
-    let (lo, hi) = points.fold((*first, *first), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let (lo, hi) = mandrel.outer_walls.bounds.ok_or(PlacementError::NoWalls)?;
     let walls_center = (lo.truncate() + hi.truncate()) * 0.5;
     let xy = walls_center - mesh.center().truncate();
     // On a raft the model starts one initial layer below its first layer's nozzle height.
@@ -67,7 +65,7 @@ pub fn check_fit(
     line_width: f64,
     layer_height: f64,
 ) -> Result<Fit, PlacementError> {
-    let candidates: Vec<DVec3> = mandrel.outer_walls.iter().flat_map(|[a, b]| [*a, a.lerp(*b, 0.5)]).collect();
+    let candidates: Vec<DVec3> = mandrel.outer_walls.sample.iter().flat_map(|[a, b]| [*a, a.lerp(*b, 0.5)]).collect();
     if candidates.is_empty() {
         return Err(PlacementError::NoWalls);
     }

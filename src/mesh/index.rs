@@ -268,19 +268,26 @@ impl Grid {
                 }
             }
         }
-        // Cells sort on both cores: split the ids where the cells split.
+        // Cells sort on both cores, a group of cells at a time (a slice for each cell would take
+        // 16 bytes a cell: on 10M triangles, 160 MB at the peak).
+        const GROUP: usize = 4096;
         let mut rest: &mut [u32] = &mut ids;
-        let mut pieces: Vec<&mut [u32]> = Vec::with_capacity(cells);
-        for c in 0..cells {
-            let (cell, tail) = rest.split_at_mut((counts[c + 1] - counts[c]) as usize);
-            pieces.push(cell);
+        let mut groups: Vec<(usize, &mut [u32])> = Vec::with_capacity(cells.div_ceil(GROUP));
+        for first in (0..cells).step_by(GROUP) {
+            let end = (first + GROUP).min(cells);
+            let (group, tail) = rest.split_at_mut((counts[end] - counts[first]) as usize);
+            groups.push((first, group));
             rest = tail;
         }
-        pieces.into_par_iter().with_min_len(4096).for_each(|cell| {
-            if cell.len() > 1 {
-                cell.sort_unstable_by(|a, b| {
-                    flat[*a as usize].min_depth.total_cmp(&flat[*b as usize].min_depth).then(a.cmp(b))
-                });
+        groups.into_par_iter().for_each(|(first, group)| {
+            let base = counts[first];
+            for c in first..(first + GROUP).min(cells) {
+                let cell = &mut group[(counts[c] - base) as usize..(counts[c + 1] - base) as usize];
+                if cell.len() > 1 {
+                    cell.sort_unstable_by(|a, b| {
+                        flat[*a as usize].min_depth.total_cmp(&flat[*b as usize].min_depth).then(a.cmp(b))
+                    });
+                }
             }
         });
         self.starts = counts;
