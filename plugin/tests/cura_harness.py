@@ -140,4 +140,4 @@ def cura_list(text):
 
 
 def binary():
-    return os.environ.get("CONFORMAL_BIN") or os.path.join(REPO, "target", "debug", "conformal")
+    return os.environ.get("CONFORMAL_BIN") or os.path.join(REPO, "target", "release", "conformal")

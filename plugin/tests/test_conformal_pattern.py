@@ -1,7 +1,7 @@
 """ConformalPattern inside Cura's real Script class, headless: what users get when they click Save.
 
 Run from the repository with Debian's python: /usr/bin/python3 -m unittest discover -s plugin/tests
-The binary is target/debug/conformal (cargo builds it), or $CONFORMAL_BIN."""
+The binary is target/release/conformal (cargo builds it), or $CONFORMAL_BIN."""
 
 import json
 import math
