@@ -215,7 +215,9 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         printed = Some(top);
     }
     for runs in cast {
-        let (found, stats) = head::check(&runs, &index, &mesh, &frame, &args.head, max_slope, layer_height);
+        let (found, stats) = Timings::time(&mut t.head_s, || {
+            head::check(&runs, &index, &mesh, &frame, &args.head, max_slope, layer_height)
+        });
         slope = Some(match slope {
             None => stats,
             Some(s) => {
@@ -316,7 +318,11 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let highest =
         layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
     // The head against the pattern printed before each point, now that the print order is known.
-    let over_pattern = Timings::time(&mut t.project_s, || head::pattern_collisions(&layers, &frame, &args.head));
+    let clock = Instant::now();
+    let over_pattern = head::pattern_collisions(&layers, &frame, &args.head);
+    let spent = clock.elapsed().as_secs_f64();
+    t.project_s += spent;
+    t.head_s += spent;
     if !over_pattern.is_empty() {
         let n = over_pattern.len();
         report.collision_count += n;

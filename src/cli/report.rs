@@ -69,8 +69,10 @@ pub struct Timings {
     pub build_index_s: f64,
     /// Finding where the mesh sits on the bed and checking it against the outer walls.
     pub place_s: f64,
-    /// Placing, subdividing, casting, ordering and stacking the patterns.
+    /// Placing, subdividing, casting, ordering and stacking the patterns, and checking them.
     pub project_s: f64,
+    /// Of `project_s`, the head's and the slope's checks against the mandrel and the pattern.
+    pub head_s: f64,
     /// Writing the new layers' G-code and the header changes, in memory.
     pub emit_s: f64,
     pub write_s: f64,
@@ -89,12 +91,13 @@ impl Timings {
     /// The `-v` line.
     pub fn line(&self) -> String {
         format!(
-            "conformal: read G-code {:.3} s, read mesh {:.3} s, build index {:.3} s, place {:.3} s, project {:.3} s, emit {:.3} s, write {:.3} s, total {:.3} s",
+            "conformal: read G-code {:.3} s, read mesh {:.3} s, build index {:.3} s, place {:.3} s, project {:.3} s (head checks {:.3} s), emit {:.3} s, write {:.3} s, total {:.3} s",
             self.read_gcode_s,
             self.read_mesh_s,
             self.build_index_s,
             self.place_s,
             self.project_s,
+            self.head_s,
             self.emit_s,
             self.write_s,
             self.total_s
