@@ -7,6 +7,17 @@ use std::collections::HashMap;
 
 use super::MAX_POINTS;
 
+/// The most symbols the turtle reads: Hilbert's curve of order 12 reads 61.5M; the bound takes
+/// a couple of seconds.
+const MAX_SYMBOLS: f64 = 8.0 * MAX_POINTS as f64;
+
+/// What a walk costs: steps taken, and symbols read (every symbol of every expansion).
+#[derive(Debug, Clone, Copy)]
+struct Cost {
+    moves: f64,
+    symbols: f64,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct LSystem {
     pub axiom: String,
@@ -77,11 +88,19 @@ impl LSystem {
             draw: value("draw").unwrap_or("F").to_string(),
             skip: value("move").unwrap_or("f").to_string(),
         };
-        let moves = system.moves();
-        // Counted before the turtle walks, so a runaway expansion costs nothing.
+        // Counted before the turtle walks, so a runaway expansion costs nothing, whether it draws
+        // (F -> FF) or only rewrites (X -> XX, with one F to draw).
+        let Cost { moves, symbols } = system.cost();
         if moves > MAX_POINTS as f64 {
             return Err(spec.invalid(format!(
                 "{} iterations make about {moves:.3e} moves, more than the {MAX_POINTS} this tool draws",
+                system.iterations
+            )));
+        }
+        if symbols > MAX_SYMBOLS {
+            return Err(spec.invalid(format!(
+                "{} iterations make about {symbols:.3e} symbols for the turtle to read, more than the \
+                 {MAX_SYMBOLS:.0} this tool reads",
                 system.iterations
             )));
         }
@@ -91,21 +110,34 @@ impl LSystem {
         Ok(system)
     }
 
-    /// How many steps the walk takes, counted symbol by symbol without expanding.
-    fn moves(&self) -> f64 {
+    /// How many steps the walk takes, and how many symbols it reads, counted symbol by symbol
+    /// without expanding.
+    fn cost(&self) -> Cost {
         let stepping = |c: char| self.draw.contains(c) || self.skip.contains(c);
-        let mut counts: HashMap<char, f64> = HashMap::new();
         let symbols: Vec<char> = self.rules.keys().copied().collect();
-        // counts[c] after depth d = moves of c expanded d times.
-        let count_of = |c: char, counts: &HashMap<char, f64>| {
-            counts.get(&c).copied().unwrap_or(if stepping(c) { 1.0 } else { 0.0 })
+        // costs[c] after depth d = the cost of c expanded d times; a symbol without a rule (or at
+        // depth 0) is read once and steps once if it steps.
+        let mut costs: HashMap<char, Cost> = HashMap::new();
+        let cost_of = |c: char, costs: &HashMap<char, Cost>| {
+            costs.get(&c).copied().unwrap_or(Cost { moves: if stepping(c) { 1.0 } else { 0.0 }, symbols: 1.0 })
+        };
+        let sum = |text: &str, costs: &HashMap<char, Cost>| {
+            text.chars().map(|c| cost_of(c, costs)).fold(Cost { moves: 0.0, symbols: 0.0 }, |a, b| Cost {
+                moves: a.moves + b.moves,
+                symbols: a.symbols + b.symbols,
+            })
         };
         for _ in 0..self.iterations {
-            let next: HashMap<char, f64> =
-                symbols.iter().map(|&s| (s, self.rules[&s].chars().map(|c| count_of(c, &counts)).sum())).collect();
-            counts = next;
+            let next: HashMap<char, Cost> = symbols
+                .iter()
+                .map(|&s| {
+                    let body = sum(&self.rules[&s], &costs);
+                    (s, Cost { moves: body.moves, symbols: body.symbols + 1.0 })
+                })
+                .collect();
+            costs = next;
         }
-        self.axiom.chars().map(|c| count_of(c, &counts)).sum()
+        sum(&self.axiom, &costs)
     }
 
     /// The drawn paths, in steps of length 1, starting at the origin heading +X. A move without
@@ -262,7 +294,7 @@ mod tests {
                 seen[i] = true;
             }
             assert!(pts.windows(2).all(|w| w[0].distance(w[1]) == 1.0));
-            assert_eq!(LSystem::hilbert(order).moves(), (side * side - 1) as f64);
+            assert_eq!(LSystem::hilbert(order).cost().moves, (side * side - 1) as f64);
         }
     }
 
@@ -283,6 +315,27 @@ mod tests {
         super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
         let err = LSystem::from_spec(&spec).unwrap_err().to_string();
         assert!(err.contains("1.074e9 moves"), "{err}");
+    }
+
+    #[test]
+    fn expansions_that_only_rewrite_are_refused_too() {
+        // One step to draw, and 2^30 symbols for the turtle to read: this hung before it was counted.
+        let mut spec = Spec::parse("lsystem:axiom=FX,rules=X->XX,iterations=30").unwrap();
+        super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
+        let err = LSystem::from_spec(&spec).unwrap_err().to_string();
+        assert!(err.contains("2.147e9 symbols"), "{err}");
+        // The largest Hilbert curve stays within the bound, and the count is the walk's.
+        assert!(LSystem::hilbert(12).cost().symbols <= MAX_SYMBOLS);
+        let small = LSystem::hilbert(2);
+        let mut read = 0.0;
+        fn visit(system: &LSystem, symbol: char, depth: u32, read: &mut f64) {
+            *read += 1.0;
+            if let Some(body) = system.rules.get(&symbol).filter(|_| depth > 0) {
+                body.chars().for_each(|c| visit(system, c, depth - 1, read));
+            }
+        }
+        small.axiom.chars().for_each(|c| visit(&small, c, small.iterations, &mut read));
+        assert_eq!(small.cost().symbols, read);
     }
 
     #[test]
