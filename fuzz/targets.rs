@@ -53,13 +53,11 @@ pub fn pattern_spec(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
     // Files are the next target's; here a spec naming one only gets as far as opening it.
     let Ok(pattern) = Pattern::parse(text) else { return };
-    // Hilbert curves of order 9 to 12 and L-systems of 8 iterations or more can be valid and only
-    // big (up to 20M points): drawn under the sanitizer they take seconds each, time the fuzzer
-    // spends better elsewhere. Their cost is counted before drawing, in release, by unit tests.
+    // Hilbert curves of order 9 to 12 (262k to 16.8M points) are valid and only big: drawn under
+    // the sanitizer they take seconds each, time the fuzzer spends better elsewhere. (Big
+    // L-systems are left in: a walk that never ends is what the fuzzer's timeout is for.)
     let spec = conformal::pattern::Spec::parse(text).unwrap();
-    let over =
-        |key: &str, most: u32| spec.get(key).and_then(|o| o.trim().parse::<u32>().ok()).is_some_and(|o| o > most);
-    if (spec.name == "hilbert" && over("order", 8)) || (spec.name == "lsystem" && over("iterations", 7)) {
+    if spec.name == "hilbert" && spec.get("order").and_then(|o| o.trim().parse::<u32>().ok()).is_some_and(|o| o > 8) {
         return;
     }
     draw(&pattern);
