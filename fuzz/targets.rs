@@ -6,10 +6,11 @@
 
 use conformal::gcode::Mandrel;
 use conformal::gcode::placement::{check_fit, detect_offset};
-use conformal::mesh::{Frame, PlanarIndex, read_stl};
+use conformal::mesh::{Frame, Mesh, PlanarIndex, read_stl};
 use conformal::pattern::{Footprint, Pattern};
 use glam::{DVec2, DVec3};
 use std::path::PathBuf;
+use std::sync::OnceLock;
 
 /// The checkout's root, from either crate.
 fn repo(path: &str) -> PathBuf {
@@ -23,10 +24,13 @@ pub fn gcode(data: &[u8]) {
     let Ok(mandrel) = Mandrel::read(data) else { return };
     let _ = (mandrel.bed(), mandrel.defaults(), mandrel.setting("layer_height"));
     assert!(mandrel.insertion <= data.len(), "the insertion point lies in the file");
-    let mesh = read_stl(&std::fs::read(repo("examples/saddle.stl")).unwrap()).unwrap();
-    let index = PlanarIndex::build(&mesh, Frame::new(DVec3::NEG_Z).unwrap());
+    // Read and indexed once: the fuzzer's time goes to the G-code.
+    static MESH: OnceLock<Mesh> = OnceLock::new();
+    static INDEX: OnceLock<PlanarIndex<'static>> = OnceLock::new();
+    let mesh = MESH.get_or_init(|| read_stl(&std::fs::read(repo("examples/saddle.stl")).unwrap()).unwrap());
+    let index = INDEX.get_or_init(|| PlanarIndex::build(mesh, Frame::new(DVec3::NEG_Z).unwrap()));
     if let Ok(offset) = detect_offset(&mandrel, mesh.bounds().unwrap(), 0.2) {
-        let _ = check_fit(&mandrel, &index, offset, 0.4, 0.2);
+        let _ = check_fit(&mandrel, index, offset, 0.4, 0.2);
     }
 }
 
