@@ -196,7 +196,8 @@ mod conformal_fuzz_targets;
 
 #[test]
 fn the_fuzz_corpus_and_regressions_run_clean() {
-    let targets: [(&str, fn(&[u8])); 5] = [
+    type Target = fn(&[u8]);
+    let targets: [(&str, Target); 5] = [
         ("gcode", conformal_fuzz_targets::gcode),
         ("stl", conformal_fuzz_targets::stl),
         ("pattern_spec", conformal_fuzz_targets::pattern_spec),

@@ -33,7 +33,7 @@ impl OuterWalls {
             *lo = lo.min(p);
             *hi = hi.max(p);
         }
-        if self.count % self.stride == 0 {
+        if self.count.is_multiple_of(self.stride) {
             self.sample.push(segment);
             if self.sample.len() == MOST_KEPT {
                 let mut index = 0;
