@@ -9,7 +9,7 @@ mod triangle;
 pub use frame::Frame;
 pub use index::{Hit, PlanarIndex};
 pub use stl::{StlError, read_stl};
-pub use triangle::Triangle;
+pub use triangle::{Triangle, closest_weights};
 
 use glam::DVec3;
 

@@ -206,17 +206,8 @@ fn samples(
 
 /// The point of a triangle nearest to plane point `q` as the plane sees it, on the triangle.
 fn nearest_in_plane(frame: &Frame, corners: &[DVec3; 3], q: DVec2) -> DVec3 {
-    let [a, b, c] = corners.map(|p| frame.to_plane(p));
-    let flat = crate::mesh::Triangle([a, b, c].map(|p| glam::Vec3::new(p.x as f32, p.y as f32, 0.0)));
-    let near = flat.closest_point(DVec3::new(q.x, q.y, 0.0)).truncate();
-    // Barycentric weights of `near` in the plane, applied to the corners in space.
-    let area = (b - a).perp_dot(c - a);
-    if area.abs() < 1e-300 {
-        return corners[0];
-    }
-    let wb = (near - a).perp_dot(c - a) / area;
-    let wc = (b - a).perp_dot(near - a) / area;
-    corners[0] * (1.0 - wb - wc) + corners[1] * wb + corners[2] * wc
+    let [u, v, w] = crate::mesh::closest_weights(corners.map(|p| frame.to_plane(p)), q);
+    corners[0] * u + corners[1] * v + corners[2] * w
 }
 
 /// The surface's slope at a hit, in degrees from level (level being across the rays).
