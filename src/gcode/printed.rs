@@ -38,21 +38,18 @@ impl PrintedTop {
         let mut printed = PrintedTop { origin: box_lo, cell, nx, ny, top: vec![f32::NEG_INFINITY; nx * ny] };
         let half = line_width / 2.0;
         // A layer byte for byte like one read already (past its marker), from the same place at
-        // the same height, adds nothing to the highest top.
-        let mut seen = std::collections::HashSet::new();
+        // the same height, adds nothing to the highest top. Layers are told apart by height, start
+        // and length first, and only those alike in all three are compared byte for byte.
+        let mut seen: std::collections::HashMap<(u64, [u64; 3], usize), Vec<&[u8]>> = Default::default();
         for layer in layers.iter().filter(|l| l.z >= z_lo && l.z <= z_hi) {
             let bytes = &file[layer.bytes.clone()];
             let body = memchr::memchr(b'\n', bytes).map_or(bytes, |i| &bytes[i..]);
-            let key = {
-                use std::hash::{Hash, Hasher};
-                let mut h = std::collections::hash_map::DefaultHasher::new();
-                body.hash(&mut h);
-                let from = layer.start.position.to_array().map(f64::to_bits);
-                (layer.z.to_bits(), from, h.finish())
-            };
-            if !seen.insert(key) {
+            let key = (layer.z.to_bits(), layer.start.position.to_array().map(f64::to_bits), body.len());
+            let alike = seen.entry(key).or_default();
+            if alike.contains(&body) {
                 continue;
             }
+            alike.push(body);
             let mut state = layer.start;
             for line in scan::lines(&file[layer.bytes.clone()]) {
                 let code = line.code();
