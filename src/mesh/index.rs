@@ -71,7 +71,9 @@ struct Level {
     ny: usize,
     /// Cells of level 0 per side of a node.
     span: usize,
-    min_depth: Vec<f64>,
+    /// In f32 rounded down (a point no lower than the truth): a node is only ever passed over
+    /// when even this stays clear, and on 10M triangles the pyramid takes 50 MB less.
+    min_depth: Vec<f32>,
 }
 
 fn coord(p: DVec2) -> Coord<f64> {
@@ -170,7 +172,7 @@ impl<'m> PlanarIndex<'m> {
         let mut found: Vec<u32> = Vec::new();
         while let Some((level, x, y)) = stack.pop() {
             let l = &g.highest[level];
-            let min_depth = l.min_depth[y * l.nx + x];
+            let min_depth = f64::from(l.min_depth[y * l.nx + x]);
             if !min_depth.is_finite() {
                 continue;
             }
@@ -296,18 +298,18 @@ impl Grid {
     }
 
     fn build_pyramid(&mut self, flat: &[Flat]) {
-        let mut level = Level { nx: self.nx, ny: self.ny, span: 1, min_depth: vec![f64::INFINITY; self.nx * self.ny] };
+        let mut level = Level { nx: self.nx, ny: self.ny, span: 1, min_depth: vec![f32::INFINITY; self.nx * self.ny] };
         for cy in 0..self.ny {
             for cx in 0..self.nx {
                 // Sorted least deep first: the first entry is the cell's highest.
                 if let Some(&id) = self.cell(cx, cy).first() {
-                    level.min_depth[cy * self.nx + cx] = flat[id as usize].min_depth;
+                    level.min_depth[cy * self.nx + cx] = at_or_below(flat[id as usize].min_depth);
                 }
             }
         }
         loop {
             let (nx, ny) = (level.nx.div_ceil(2), level.ny.div_ceil(2));
-            let mut up = Level { nx, ny, span: level.span * 2, min_depth: vec![f64::INFINITY; nx * ny] };
+            let mut up = Level { nx, ny, span: level.span * 2, min_depth: vec![f32::INFINITY; nx * ny] };
             for y in 0..level.ny {
                 for x in 0..level.nx {
                     let slot = &mut up.min_depth[(y / 2) * nx + x / 2];
@@ -366,6 +368,12 @@ impl Grid {
     }
 }
 
+/// The nearest f32 no greater than `v`.
+fn at_or_below(v: f64) -> f32 {
+    let f = v as f32;
+    if f64::from(f) > v { f.next_down() } else { f }
+}
+
 fn tri_min(t: &[DVec2; 3]) -> DVec2 {
     t[0].min(t[1]).min(t[2])
 }
@@ -397,6 +405,14 @@ mod tests {
 
     fn down() -> Frame {
         Frame::new(DVec3::NEG_Z).unwrap()
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_pyramid_rounds_heights_up(v in -1e6f64..1e6) {
+            let f = at_or_below(v);
+            proptest::prop_assert!(f64::from(f) <= v && f64::from(f.next_up()) > v);
+        }
     }
 
     #[test]
