@@ -12,7 +12,8 @@ mod common;
 use common::*;
 use proptest::prelude::*;
 
-/// A pattern centred within 2 mm of the saddle's middle (bed coordinates: Cura put it at 117.5, 117.5).
+/// A pattern centred within 2 mm of the saddle's middle (bed coordinates: Cura put it at 117.5, 117.5),
+/// each long enough for the 100 extrusions check_combined asks of a job.
 fn pattern() -> impl Strategy<Value = String> {
     prop_oneof![
         (3u32..=5, 10.0f64..20.0, 0.0f64..90.0)
@@ -20,8 +21,8 @@ fn pattern() -> impl Strategy<Value = String> {
         (0.3f64..2.0, 4.0f64..12.0, 2.0f64..5.0)
             .prop_map(|(a, w, s)| format!("sine:amplitude={a:.2},wavelength={w:.2},spacing={s:.2},length=16,count=4")),
         (1.0f64..3.0).prop_map(|s| format!("zigzag:spacing={s:.2},width=16,height=14")),
-        (1.0f64..3.0, 5.0f64..9.0).prop_map(|(s, r)| format!("spiral:spacing={s:.2},radius={r:.2}")),
-        (1.5f64..4.0).prop_map(|c| format!("hexagonal:cell={c:.2},rows=3,cols=3")),
+        (1.0f64..2.0, 7.0f64..9.0).prop_map(|(s, r)| format!("spiral:spacing={s:.2},radius={r:.2}")),
+        (2.0f64..4.0).prop_map(|c| format!("hexagonal:cell={c:.2},rows=3,cols=3")),
     ]
     .prop_flat_map(|p| (115.5f64..119.5, 115.5f64..119.5).prop_map(move |(x, y)| format!("{p},center={x:.2},{y:.2}")))
 }
