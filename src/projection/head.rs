@@ -155,7 +155,7 @@ pub fn intrusion(
         if highest <= envelope(q.clamp(lo, hi).distance(q)) + 1e-3 {
             return;
         }
-        for p in samples(frame, &corners, q, under.cone_radius, head.radius, shift) {
+        for p in samples(frame, &corners, &plane, q, under.cone_radius, head.radius, shift) {
             let (depth, part) = above(p, frame.to_plane(p).distance(q));
             // A micrometre's grace: the surface under the tip itself touches the cone's point.
             if depth > 1e-3 && worst.is_none_or(|(w, _)| depth > w) {
@@ -171,15 +171,16 @@ pub fn intrusion(
 /// Over a flat facet, height above the tip less the cone's underside is concave, so its maximum
 /// lies at the point nearest `q`, at a corner, or uphill from `q` where the facet rises faster
 /// than the cone: the points of the facet nearest to steps uphill from `q` cover those.
+/// `plane` holds the corners as the plane sees them.
 fn samples(
     frame: &Frame,
     corners: &[DVec3; 3],
+    plane: &[DVec2; 3],
     q: DVec2,
     cone_radius: f64,
     reach: f64,
     shift: f64,
 ) -> impl Iterator<Item = DVec3> {
-    let plane = corners.map(|p| frame.to_plane(p));
     let height = corners.map(|p| -frame.depth(p));
     let (e1, e2) = (plane[1] - plane[0], plane[2] - plane[0]);
     let det = e1.perp_dot(e2);
@@ -197,17 +198,13 @@ fn samples(
     // between.
     let steps = [0.0, 0.5 * cone_radius, cone_radius, 0.5 * (cone_radius + reach), reach];
     let kinks = steps.map(|t| t + shift);
-    let corners = *corners;
+    let (corners, plane) = (*corners, *plane);
     let near = [NEAR_AXIS, NEAR_AXIS + shift];
-    corners.into_iter().chain(
-        steps.into_iter().chain(kinks).chain(near).map(move |t| nearest_in_plane(frame, &corners, q + direction * t)),
-    )
-}
-
-/// The point of a triangle nearest to plane point `q` as the plane sees it, on the triangle.
-fn nearest_in_plane(frame: &Frame, corners: &[DVec3; 3], q: DVec2) -> DVec3 {
-    let [u, v, w] = crate::mesh::closest_weights(corners.map(|p| frame.to_plane(p)), q);
-    corners[0] * u + corners[1] * v + corners[2] * w
+    corners.into_iter().chain(steps.into_iter().chain(kinks).chain(near).map(move |t| {
+        // The point of the facet nearest to this step as the plane sees it, on the facet.
+        let [u, v, w] = crate::mesh::closest_weights(plane, q + direction * t);
+        corners[0] * u + corners[1] * v + corners[2] * w
+    }))
 }
 
 /// The surface's slope at a hit, in degrees from level (level being across the rays).
