@@ -298,12 +298,16 @@ mod tests {
         }
     }
 
+    /// An L-system from its spec, with the catalog's defaults, as `Pattern::parse` makes it.
+    fn system(text: &str) -> Result<LSystem, PatternError> {
+        let mut spec = Spec::parse(text).unwrap();
+        super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
+        LSystem::from_spec(&spec)
+    }
+
     #[test]
     fn branches_and_moves_start_new_paths() {
-        let spec = Spec::parse("lsystem:axiom=F[+F]fF,angle=90,iterations=0").unwrap();
-        let mut spec = spec;
-        super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
-        let paths = LSystem::from_spec(&spec).unwrap().walk();
+        let paths = system("lsystem:axiom=F[+F]fF,angle=90,iterations=0").unwrap().walk();
         let expected =
             vec![vec![DVec2::ZERO, DVec2::X, DVec2::new(1.0, 1.0)], vec![DVec2::new(2.0, 0.0), DVec2::new(3.0, 0.0)]];
         assert_eq!(paths, expected);
@@ -311,18 +315,14 @@ mod tests {
 
     #[test]
     fn runaway_expansions_are_refused_before_walking() {
-        let mut spec = Spec::parse("lsystem:axiom=F,rules=F->FF,iterations=30").unwrap();
-        super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
-        let err = LSystem::from_spec(&spec).unwrap_err().to_string();
+        let err = system("lsystem:axiom=F,rules=F->FF,iterations=30").unwrap_err().to_string();
         assert!(err.contains("1.074e9 moves"), "{err}");
     }
 
     #[test]
     fn expansions_that_only_rewrite_are_refused_too() {
         // One step to draw, and 2^30 symbols for the turtle to read: this hung before it was counted.
-        let mut spec = Spec::parse("lsystem:axiom=FX,rules=X->XX,iterations=30").unwrap();
-        super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
-        let err = LSystem::from_spec(&spec).unwrap_err().to_string();
+        let err = system("lsystem:axiom=FX,rules=X->XX,iterations=30").unwrap_err().to_string();
         assert!(err.contains("2.147e9 symbols"), "{err}");
         // The largest Hilbert curve stays within the bound, and the count is the walk's.
         assert!(LSystem::hilbert(12).cost().symbols <= MAX_SYMBOLS);
@@ -340,9 +340,7 @@ mod tests {
 
     #[test]
     fn a_turn_back_is_half_a_turn_at_any_angle() {
-        let mut spec = Spec::parse("lsystem:axiom=FF|F,angle=70,iterations=0").unwrap();
-        super::super::catalog::kind("lsystem").unwrap().complete(&mut spec).unwrap();
-        let path = &LSystem::from_spec(&spec).unwrap().walk()[0];
+        let path = &system("lsystem:axiom=FF|F,angle=70,iterations=0").unwrap().walk()[0];
         assert_eq!(path.last(), Some(&DVec2::X));
     }
 }
