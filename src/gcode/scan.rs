@@ -20,19 +20,21 @@ impl<'a> Line<'a> {
     }
 
     /// The command: the part before any `;` comment, without the line number (`N123 `) and
-    /// checksum (`*71`) that a host adds for the serial line and some files keep.
+    /// checksum (`*71`) that a host adds for the serial line and some files keep, and starting at
+    /// its first word (so numbered and indented lines meet the readers' fast paths too).
     pub fn code(&self) -> &'a [u8] {
         let code = match memchr2(b';', b'*', self.text) {
             Some(i) => &self.text[..i],
             None => self.text,
         };
-        match code.first() {
+        let code = match code.first() {
             Some(b'N' | b'n') => {
                 let digits = code[1..].iter().take_while(|c| c.is_ascii_digit()).count();
                 if digits > 0 { &code[1 + digits..] } else { code }
             }
             _ => code,
-        }
+        };
+        code.trim_ascii_start()
     }
 
     /// The comment's text after `;`, if the line is a comment alone (Cura's metadata lines).
@@ -181,8 +183,8 @@ mod tests {
         let file = b"\xEF\xBB\xBF;FLAVOR:Marlin\nN12 G1 X1.5 E2*71 ; note\nn3 g1 x2\nN G1";
         let all: Vec<_> = lines(file).collect();
         assert_eq!(all[0].comment(), Some(&b"FLAVOR:Marlin"[..]));
-        assert_eq!(all[1].code(), b" G1 X1.5 E2");
-        assert_eq!(all[2].code(), b" g1 x2");
+        assert_eq!(all[1].code(), b"G1 X1.5 E2");
+        assert_eq!(all[2].code(), b"g1 x2");
         assert_eq!(all[3].code(), b"N G1", "an N without digits is left to the reader");
     }
 
