@@ -57,6 +57,13 @@ impl Move {
         }
     }
 
+    /// The straight pieces the nozzle runs, from `from` on. An arc the firmware would refuse
+    /// still ends where it says: it is taken as its chord.
+    pub fn segments(&self) -> impl Iterator<Item = [DVec3; 2]> {
+        let mut from = self.from;
+        self.path().unwrap_or_else(|_| vec![self.to]).into_iter().map(move |to| [std::mem::replace(&mut from, to), to])
+    }
+
     /// A pure E move that pulls filament back.
     pub fn is_retraction(&self) -> bool {
         !self.xy_given && !self.z_given && self.extruded < 0.0

@@ -533,13 +533,7 @@ impl<'f> Reader<'f> {
                     let length = -step.extruded;
                     self.retraction = Some(Retraction { length, feed: state.feed, firmware: false });
                 } else if step.extruded > 0.0 && step.xy_given && self.outer_wall && self.last_layer.is_some() {
-                    // An arc the firmware would refuse still ends where it says: take its chord.
-                    let path = step.path().unwrap_or_else(|_| vec![step.to]);
-                    let mut from = step.from;
-                    for to in path {
-                        self.outer_walls.push([from, to]);
-                        from = to;
-                    }
+                    step.segments().for_each(|segment| self.outer_walls.push(segment));
                 }
                 if self.want_first_z && step.z_given {
                     self.first_layer_z = Some(state.position.z);

@@ -60,10 +60,8 @@ impl PrintedTop {
                     && m.extruded > 0.0
                     && m.xy_given
                 {
-                    let mut from = m.from;
-                    for to in m.path().unwrap_or_else(|_| vec![m.to]) {
+                    for [from, to] in m.segments() {
                         printed.bead(from, to, half, box_lo, box_hi);
-                        from = to;
                     }
                 }
             }
