@@ -37,13 +37,6 @@ fn row(figure: &str, measured: String, baseline: String, target: &str) {
     println!("| {figure} | {measured} | {baseline} | {target} |");
 }
 
-/// Peak resident memory of a command, in MB, from GNU time.
-fn peak_mb(args: &[&std::ffi::OsStr]) -> Option<f64> {
-    let out = Command::new("/usr/bin/time").arg("-f").arg("%M").args(args).output().ok()?;
-    let text = String::from_utf8_lossy(&out.stderr);
-    Some(text.lines().last()?.trim().parse::<f64>().ok()? / 1024.0)
-}
-
 fn main() {
     let dir = tempfile::tempdir().unwrap();
     let frame = Frame::new(DVec3::NEG_Z).unwrap();
@@ -172,7 +165,7 @@ fn main() {
     let mut args: Vec<std::ffi::OsString> = vec![binary.into()];
     args.extend(filter_args(&example_stl));
     let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
-    if let Some(peak) = peak_mb(&os) {
+    if let Ok(peak) = peak_mb(&os) {
         let bound = mb + 150.0 * 2496.0 / 1e6 + 100.0;
         row(
             "peak memory, that run (2,496 triangles)",
@@ -186,7 +179,7 @@ fn main() {
         args.extend(filter_args(&stl));
         let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
         let clock = Instant::now();
-        if let Some(peak) = peak_mb(&os) {
+        if let Ok(peak) = peak_mb(&os) {
             let bound = mb + 150.0 * 4.008 + 100.0;
             row(
                 "the whole filter and its peak memory, with the 4,008,000-triangle saddle",

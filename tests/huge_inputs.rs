@@ -6,22 +6,20 @@
 mod support;
 
 use std::path::Path;
-use std::process::Command;
 
 /// The filter's peak resident memory in MB, run under GNU time.
 fn peak_mb(mesh: &Path, gcode: &Path, out: &Path) -> f64 {
-    let run = Command::new("/usr/bin/time")
-        .args(["-f", "%M"])
-        .arg(env!("CARGO_BIN_EXE_conformal"))
-        .args(["--mesh", mesh.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20"])
-        .arg(gcode)
-        .arg("-o")
-        .arg(out)
-        .output()
-        .expect("GNU time (apt-get install time)");
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "{stderr}");
-    stderr.lines().last().and_then(|kb| kb.trim().parse::<f64>().ok()).expect("GNU time's figure") / 1024.0
+    let args = [
+        env!("CARGO_BIN_EXE_conformal").as_ref(),
+        "--mesh".as_ref(),
+        mesh.as_os_str(),
+        "--pattern".as_ref(),
+        "hilbert:order=4,size=20".as_ref(),
+        gcode.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+    ];
+    support::peak_mb(&args).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn check(label: &str, gcode_bytes: usize, triangles: usize, peak: f64) {

@@ -1,5 +1,6 @@
 //! Inputs the benchmarks make for themselves: saddles of any size, Hilbert paths over them, a big
-//! G-code from a real slice, and the paper's brute-force projection as the baseline.
+//! G-code from a real slice, and the paper's brute-force projection as the baseline; and peak
+//! memory as GNU time measures it. The tests of huge inputs use them too.
 #![allow(dead_code)]
 
 use conformal::mesh::{Mesh, Triangle};
@@ -135,4 +136,20 @@ pub fn big_gcode(bytes: usize) -> Vec<u8> {
     }
     out.push_str(tail);
     out.into_bytes()
+}
+
+/// A command's peak resident memory in MB, from GNU time; its stderr if it failed.
+pub fn peak_mb(args: &[&std::ffi::OsStr]) -> Result<f64, String> {
+    let out = std::process::Command::new("/usr/bin/time")
+        .arg("-f")
+        .arg("%M")
+        .args(args)
+        .output()
+        .map_err(|e| format!("GNU time (apt-get install time): {e}"))?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() {
+        return Err(stderr.into_owned());
+    }
+    let kb = stderr.lines().last().and_then(|kb| kb.trim().parse::<f64>().ok());
+    kb.map(|kb| kb / 1024.0).ok_or_else(|| format!("no figure from GNU time in: {stderr}"))
 }
