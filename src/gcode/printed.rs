@@ -40,7 +40,8 @@ impl PrintedTop {
         // A layer byte for byte like one read already (past its marker), from the same place at
         // the same height, adds nothing to the highest top. Layers are told apart by height, start
         // and length first, and only those alike in all three are compared byte for byte.
-        let mut seen: std::collections::HashMap<(u64, [u64; 3], usize), Vec<&[u8]>> = Default::default();
+        type Alike = (u64, [u64; 3], usize);
+        let mut seen: std::collections::HashMap<Alike, Vec<&[u8]>> = Default::default();
         for layer in layers.iter().filter(|l| l.z >= z_lo && l.z <= z_hi) {
             let bytes = &file[layer.bytes.clone()];
             let body = memchr::memchr(b'\n', bytes).map_or(bytes, |i| &bytes[i..]);

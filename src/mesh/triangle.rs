@@ -81,7 +81,7 @@ pub fn closest_weights<V: Dot>([a, b, c]: [V; 3], p: V) -> [f64; 3] {
         return [0.0, 1.0 - t, t];
     }
     let sum = va + vb + vc;
-    if !(sum > 0.0) {
+    if sum <= 0.0 || sum.is_nan() {
         // Collinear corners (a facet seen edge-on, in the plane): its nearest corner will do.
         let d = [ap.dot(ap), bp.dot(bp), cp.dot(cp)];
         let nearest = (0..3).min_by(|&i, &j| d[i].total_cmp(&d[j])).unwrap();
