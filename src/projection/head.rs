@@ -128,13 +128,12 @@ pub fn intrusion(
     index: &PlanarIndex,
     mesh: &Mesh,
     frame: &Frame,
-    head: &Head,
+    under: &Underside,
     sweep: Sweep,
 ) -> Option<(f64, &'static str)> {
     let q = frame.to_plane(sweep.tip);
     let tip_depth = frame.depth(sweep.tip);
     let (low, shift) = (sweep.lowest_depth, sweep.reach);
-    let under = head.underside();
     // Below both underside the near and the far check use, and not decreasing: for pruning.
     let envelope = |r: f64| under.floor((r - shift).max(0.0));
     let above = |p: DVec3, r: f64| {
@@ -145,7 +144,7 @@ pub fn intrusion(
         }
     };
     let mut worst: Option<(f64, &'static str)> = None;
-    index.triangles_above(q, low, head.radius + shift, envelope, |id| {
+    index.triangles_above(q, low, under.radius + shift, envelope, |id| {
         let corners = mesh.triangles[id as usize].corners();
         // The facet's highest corner at the facet's nearest: if that stays below the head,
         // so does all of it.
@@ -155,7 +154,7 @@ pub fn intrusion(
         if highest <= envelope(q.clamp(lo, hi).distance(q)) + 1e-3 {
             return;
         }
-        for p in samples(frame, &corners, &plane, q, under.cone_radius, head.radius, shift) {
+        for p in samples(frame, &corners, &plane, q, under.cone_radius, under.radius, shift) {
             let (depth, part) = above(p, frame.to_plane(p).distance(q));
             // A micrometre's grace: the surface under the tip itself touches the cone's point.
             if depth > 1e-3 && worst.is_none_or(|(w, _)| depth > w) {
@@ -256,7 +255,11 @@ mod tests {
         for run in &runs[0] {
             let tip = run.point + DVec3::Z * 0.2;
             let at_the_point = Sweep { tip, reach: 0.0, lowest_depth: frame.depth(tip) };
-            assert_eq!(intrusion(&index, &mesh, &frame, &head, at_the_point), None, "clear at the points themselves");
+            assert_eq!(
+                intrusion(&index, &mesh, &frame, &head.underside(), at_the_point),
+                None,
+                "clear at the points themselves"
+            );
         }
         let (problems, _) = check(&runs, &index, &mesh, &frame, &head, 45.0, 0.2);
         assert!(!problems.is_empty(), "the move between them passes the post");
@@ -311,6 +314,7 @@ pub fn check(
     let points: Vec<(usize, usize, &Hit)> =
         runs.iter().enumerate().flat_map(|(r, run)| run.iter().enumerate().map(move |(i, h)| (r, i, h))).collect();
     let tip_of = |hit: &Hit| hit.point - frame.dir * layer_height;
+    let under = head.underside();
     let checked: Vec<(f64, Option<Problem>)> = points
         .par_iter()
         .with_min_len(256)
@@ -324,8 +328,8 @@ pub fn check(
                 .collect();
             let slope = slope_deg(hit, frame);
             let whole = Sweep::halfway(frame, tip, neighbours.iter().copied());
-            let intrusion = intrusion(index, mesh, frame, head, whole)
-                .and_then(|_| refined(index, mesh, frame, head, tip, &neighbours));
+            let intrusion = intrusion(index, mesh, frame, &under, whole)
+                .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours));
             let too_steep = slope > max_slope_deg + 1e-9;
             let problem = (intrusion.is_some() || too_steep).then_some(Problem {
                 run,
@@ -354,7 +358,7 @@ fn refined(
     index: &PlanarIndex,
     mesh: &Mesh,
     frame: &Frame,
-    head: &Head,
+    under: &Underside,
     tip: DVec3,
     neighbours: &[DVec3],
 ) -> Option<(f64, &'static str)> {
@@ -367,7 +371,7 @@ fn refined(
         for k in 0..=steps {
             let ends = [at(k.saturating_sub(1)), at(k + 1)];
             let sweep = Sweep::halfway(frame, at(k), ends.into_iter());
-            if let Some(found) = intrusion(index, mesh, frame, head, sweep) {
+            if let Some(found) = intrusion(index, mesh, frame, under, sweep) {
                 worst = worst.filter(|w| w.0 >= found.0).or(Some(found));
             }
         }
