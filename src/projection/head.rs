@@ -320,14 +320,10 @@ pub fn check(
         .with_min_len(256)
         .map(|&(run, point, hit)| {
             let tip = tip_of(hit);
-            let neighbours: Vec<DVec3> = [point.checked_sub(1), Some(point + 1)]
-                .into_iter()
-                .flatten()
-                .filter_map(|i| runs[run].get(i))
-                .map(tip_of)
-                .collect();
+            let neighbours =
+                [point.checked_sub(1), Some(point + 1)].map(|i| i.and_then(|i| runs[run].get(i)).map(tip_of));
             let slope = slope_deg(hit, frame);
-            let whole = Sweep::halfway(frame, tip, neighbours.iter().copied());
+            let whole = Sweep::halfway(frame, tip, neighbours.into_iter().flatten());
             let intrusion = intrusion(index, mesh, frame, &under, whole)
                 .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours));
             let too_steep = slope > max_slope_deg + 1e-9;
@@ -360,11 +356,11 @@ fn refined(
     frame: &Frame,
     under: &Underside,
     tip: DVec3,
-    neighbours: &[DVec3],
+    neighbours: &[Option<DVec3>; 2],
 ) -> Option<(f64, &'static str)> {
     const STEP: f64 = 0.05;
     let mut worst: Option<(f64, &'static str)> = None;
-    for &n in neighbours {
+    for &n in neighbours.iter().flatten() {
         let half = frame.to_plane(tip).distance(frame.to_plane(n)) * 0.5;
         let steps = (half / STEP).ceil().max(1.0) as usize;
         let at = |k: usize| tip.lerp(n, 0.5 * k as f64 / steps as f64);
