@@ -70,13 +70,15 @@ fn main() {
             "≤ 0.3 s/M",
         );
         let index = PlanarIndex::build(&mesh, frame);
-        let cast = |points: &[DVec2]| {
-            let p = project(&[points.to_vec()], &index, no_split).unwrap();
+        // One path each, made before the clock starts.
+        let (path_job, random_job) = ([path.clone()], [random.clone()]);
+        let cast = |points: &[Vec<DVec2>]| {
+            let p = project(points, &index, no_split).unwrap();
             assert_eq!(p.missed, 0, "every point is over the saddle");
         };
-        let ordered1 = one_core(|| median_secs(3, || cast(&path)));
-        let ordered2 = median_secs(3, || cast(&path));
-        let random1 = one_core(|| median_secs(3, || cast(&random)));
+        let ordered1 = one_core(|| median_secs(3, || cast(&path_job)));
+        let ordered2 = median_secs(3, || cast(&path_job));
+        let random1 = one_core(|| median_secs(3, || cast(&random_job)));
         let goal = if target == 1_000_000 {
             "≥ 20 M/s"
         } else if target == 4_000_000 {

@@ -26,7 +26,7 @@ pub fn gcode(data: &[u8]) {
     assert!(mandrel.insertion <= data.len(), "the insertion point lies in the file");
     // Read and indexed once: the fuzzer's time goes to the G-code.
     static MESH: OnceLock<Mesh> = OnceLock::new();
-    static INDEX: OnceLock<PlanarIndex<'static>> = OnceLock::new();
+    static INDEX: OnceLock<PlanarIndex> = OnceLock::new();
     let mesh = MESH.get_or_init(|| read_stl(&std::fs::read(repo("examples/saddle.stl")).unwrap()).unwrap());
     let index = INDEX.get_or_init(|| PlanarIndex::build(mesh, Frame::new(DVec3::NEG_Z).unwrap()));
     if let Ok(offset) = detect_offset(&mandrel, mesh.bounds().unwrap(), 0.2) {

@@ -10,7 +10,7 @@ use glam::DVec2;
 /// The runs of `patterns`, turned `turn_deg`, in mesh coordinates. The patterns are placed in the
 /// plane coordinates of `footprint`, which sit `shift` from the mesh's own (the bed offset).
 pub struct Caster<'a> {
-    pub index: &'a PlanarIndex<'a>,
+    pub index: &'a PlanarIndex,
     pub frame: &'a Frame,
     pub footprint: Footprint,
     pub shift: DVec2,

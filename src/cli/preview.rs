@@ -21,7 +21,7 @@ const SAMPLES: usize = 140;
 pub const RED: RGBColor = RGBColor(230, 0, 0);
 
 pub struct Scene<'a> {
-    pub index: &'a PlanarIndex<'a>,
+    pub index: &'a PlanarIndex,
     pub frame: &'a Frame,
     pub offset: DVec3,
     pub layers: &'a [Layer],

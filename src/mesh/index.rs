@@ -10,8 +10,8 @@
 //! edge or a vertex lies in every triangle around it: no ray slips between facets, which is what
 //! BVH ray tracers with floating-point slab and edge tests get wrong on grid-aligned patterns.
 
-use super::{Frame, Mesh};
-use glam::{DVec2, DVec3};
+use super::{Frame, Mesh, Triangle};
+use glam::{DVec2, DVec3, Vec2, Vec3};
 use rayon::prelude::*;
 use robust::{Coord, orient2d};
 
@@ -27,22 +27,29 @@ pub struct Hit {
     pub triangle: u32,
 }
 
-pub struct PlanarIndex<'m> {
-    mesh: &'m Mesh,
+pub struct PlanarIndex {
     frame: Frame,
-    /// What a point query reads of each triangle, in one cache line.
+    /// What a point query reads of each triangle, one cache line each, in the order of the grid's
+    /// cells: a path's neighbouring points read neighbouring records.
     flat: Vec<Flat>,
     grid: Grid,
 }
 
-/// A triangle as the plane sees it: what a point query reads of it, in one cache line.
+/// A triangle as a point query needs it, in one cache line, so that a query never reads the mesh.
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
 struct Flat {
-    corners: [DVec2; 3],
-    /// The least depth of its corners: a cell's triangles are sorted by it, so a query stops at
-    /// the first one that lies wholly behind a hit already found.
-    min_depth: f64,
+    /// The facet's corners as the STL stores them: projected at query time by the same pure
+    /// function as everywhere else, so shared vertices still land on the same plane point.
+    corners: [Vec3; 3],
+    /// The box of the projected corners, rounded outward to f32: most candidates fail it.
+    lo: Vec2,
+    hi: Vec2,
+    /// The least depth of its corners, rounded down: a cell's records are sorted by it, so a
+    /// query stops at the first one that lies wholly behind a hit already found.
+    min_depth: f32,
+    /// Its index in [`Mesh::triangles`].
+    triangle: u32,
     /// The sign of the projected area; 0 for facets seen edge-on, which rays never enter (their
     /// edges belong to neighbours too) but which still count for distance queries.
     winding: f32,
@@ -80,23 +87,40 @@ fn coord(p: DVec2) -> Coord<f64> {
     Coord { x: p.x, y: p.y }
 }
 
-impl<'m> PlanarIndex<'m> {
-    pub fn build(mesh: &'m Mesh, frame: Frame) -> Self {
-        let flat: Vec<Flat> = mesh
-            .triangles
+impl PlanarIndex {
+    pub fn build(mesh: &Mesh, frame: Frame) -> Self {
+        let triangles = &mesh.triangles;
+        let (lo, hi) = triangles
+            .par_iter()
+            .map(|t| plane_box(&t.corners().map(|p| frame.to_plane(p))))
+            .reduce(|| (DVec2::INFINITY, DVec2::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+        let mut grid = Grid::frame(lo, hi, triangles.len());
+        // Records go in the order of the cells holding their box's low corner (a counting sort):
+        // the records a cell lists are then near each other, and near the next cell's.
+        let home: Vec<u32> = triangles
             .par_iter()
             .map(|t| {
-                let points = t.corners();
-                let corners = points.map(|p| frame.to_plane(p));
-                let area = orient2d(coord(corners[0]), coord(corners[1]), coord(corners[2]));
-                let min_depth = points.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
-                let winding = if area == 0.0 { 0.0 } else { area.signum() as f32 };
-                Flat { corners, min_depth, winding }
+                let (lo, _) = plane_box(&t.corners().map(|p| frame.to_plane(p)));
+                grid.index(grid.axis(lo.x, grid.origin.x, grid.nx), grid.axis(lo.y, grid.origin.y, grid.ny)) as u32
             })
             .collect();
-        let mut grid = Grid::frame(&flat);
+        let mut next = vec![0u32; grid.nx * grid.ny + 1];
+        for &c in &home {
+            next[c as usize + 1] += 1;
+        }
+        for c in 1..next.len() {
+            next[c] += next[c - 1];
+        }
+        let mut order = vec![0u32; triangles.len()];
+        for (triangle, &c) in home.iter().enumerate() {
+            order[next[c as usize] as usize] = triangle as u32;
+            next[c as usize] += 1;
+        }
+        drop((home, next));
+        let flat: Vec<Flat> = order.par_iter().map(|&t| Flat::new(&triangles[t as usize], t, frame)).collect();
+        drop(order);
         grid.file(&flat);
-        Self { mesh, frame, flat, grid }
+        Self { frame, flat, grid }
     }
 
     /// The box around the projected mesh: its outline as seen along the rays.
@@ -106,35 +130,37 @@ impl<'m> PlanarIndex<'m> {
 
     /// The first surface met by the ray through plane point `q`, or `None` where it misses.
     pub fn first_hit(&self, q: DVec2) -> Option<Hit> {
-        let mut best: Option<(f64, u32, DVec3)> = None;
+        let mut best: Option<(f64, &Flat, DVec3)> = None;
         for &id in self.grid.cell_at(q)? {
             let flat = &self.flat[id as usize];
-            if best.is_some_and(|(d, _, _)| flat.min_depth > d) {
+            if best.is_some_and(|(d, _, _)| f64::from(flat.min_depth) > d) {
                 break;
             }
-            let Some(point) = self.point_on(id as usize, flat, q) else { continue };
+            let Some(point) = self.point_on(flat, q) else { continue };
             let depth = self.frame.depth(point);
-            if best.is_none_or(|(d, i, _)| depth < d || (depth == d && id < i)) {
-                best = Some((depth, id, point));
+            if best.is_none_or(|(d, b, _)| depth < d || (depth == d && flat.triangle < b.triangle)) {
+                best = Some((depth, flat, point));
             }
         }
-        best.map(|(_, triangle, point)| {
-            let mut normal = self.mesh.triangles[triangle as usize].area_vector().normalize();
+        best.map(|(_, flat, point)| {
+            let mut normal = Triangle(flat.corners).area_vector().normalize();
             if normal.dot(self.frame.dir) > 0.0 {
                 normal = -normal;
             }
-            Hit { point, normal, triangle }
+            Hit { point, normal, triangle: flat.triangle }
         })
     }
 
-    /// The point of triangle `id` on the ray through `q`, if the closed projected triangle holds `q`.
-    fn point_on(&self, id: usize, flat: &Flat, q: DVec2) -> Option<DVec3> {
-        let s = flat.winding as f64;
-        let [a, b, c] = flat.corners;
+    /// The point of the record's triangle on the ray through `q`, if the closed projected triangle
+    /// holds `q`.
+    fn point_on(&self, flat: &Flat, q: DVec2) -> Option<DVec3> {
+        let s = f64::from(flat.winding);
         // The box first: most candidates fail it, for a few comparisons.
-        if s == 0.0 || q.cmplt(a.min(b).min(c)).any() || q.cmpgt(a.max(b).max(c)).any() {
+        if s == 0.0 || q.cmplt(flat.lo.as_dvec2()).any() || q.cmpgt(flat.hi.as_dvec2()).any() {
             return None;
         }
+        let corners = Triangle(flat.corners).corners();
+        let [a, b, c] = corners.map(|p| self.frame.to_plane(p));
         let wa = s * orient2d(coord(b), coord(c), coord(q));
         if wa < 0.0 {
             return None;
@@ -147,7 +173,7 @@ impl<'m> PlanarIndex<'m> {
         if wc < 0.0 {
             return None;
         }
-        let [pa, pb, pc] = self.mesh.triangles[id].corners();
+        let [pa, pb, pc] = corners;
         let sum = wa + wb + wc;
         Some((pa * wa + pb * wb + pc * wc) / sum)
     }
@@ -183,7 +209,7 @@ impl<'m> PlanarIndex<'m> {
                 continue;
             }
             if level == 0 {
-                found.extend_from_slice(g.cell(x, y));
+                found.extend(g.cell(x, y).iter().map(|&id| self.flat[id as usize].triangle));
                 continue;
             }
             let below = &g.highest[level - 1];
@@ -212,7 +238,7 @@ impl<'m> PlanarIndex<'m> {
             let mut nearest: Option<f64> = None;
             let box_reach = DVec2::splat(reach);
             for &id in self.grid.cells_in(q - box_reach, q + box_reach) {
-                let d = self.mesh.triangles[id as usize].closest_point(p).distance(p);
+                let d = Triangle(self.flat[id as usize].corners).closest_point(p).distance(p);
                 if d <= radius && nearest.is_none_or(|n| d < n) {
                     nearest = Some(d);
                 }
@@ -227,17 +253,11 @@ impl<'m> PlanarIndex<'m> {
 }
 
 impl Grid {
-    /// The grid's extent and cell size, with no triangles filed yet.
-    fn frame(flat: &[Flat]) -> Self {
-        let mut lo = DVec2::splat(f64::INFINITY);
-        let mut hi = DVec2::splat(f64::NEG_INFINITY);
-        for p in flat.iter().flat_map(|f| f.corners) {
-            lo = lo.min(p);
-            hi = hi.max(p);
-        }
+    /// The grid over the projected box `lo..hi` of `triangles` triangles, with none filed yet.
+    fn frame(lo: DVec2, hi: DVec2, triangles: usize) -> Self {
         let extent = (hi - lo).max(DVec2::splat(1e-9));
         // About one triangle per cell: each point query then tests a handful of triangles.
-        let cell = (extent.x * extent.y / flat.len().max(1) as f64).sqrt().max(extent.max_element() / 8192.0);
+        let cell = (extent.x * extent.y / triangles.max(1) as f64).sqrt().max(extent.max_element() / 8192.0);
         let tiles = |length: f64| ((length / cell).ceil() as usize).clamp(1, 8192).div_ceil(TILE) * TILE;
         let (nx, ny) = (tiles(extent.x), tiles(extent.y));
         Grid { highest: Vec::new(), origin: lo, far: hi, cell, nx, ny, starts: Vec::new(), ids: Vec::new() }
@@ -248,7 +268,7 @@ impl Grid {
         let cells = self.nx * self.ny;
         let mut counts = vec![0u32; cells + 1];
         for f in flat {
-            let (x, y) = self.span(tri_min(&f.corners), tri_max(&f.corners));
+            let (x, y) = self.span(f.lo.as_dvec2(), f.hi.as_dvec2());
             for cy in y {
                 for cx in x.clone() {
                     counts[self.index(cx, cy) + 1] += 1;
@@ -261,7 +281,7 @@ impl Grid {
         let mut fill = counts.clone();
         let mut ids = vec![0u32; *counts.last().unwrap() as usize];
         for (id, f) in flat.iter().enumerate() {
-            let (x, y) = self.span(tri_min(&f.corners), tri_max(&f.corners));
+            let (x, y) = self.span(f.lo.as_dvec2(), f.hi.as_dvec2());
             for cy in y {
                 for cx in x.clone() {
                     let c = self.index(cx, cy);
@@ -287,7 +307,8 @@ impl Grid {
                 let cell = &mut group[(counts[c] - base) as usize..(counts[c + 1] - base) as usize];
                 if cell.len() > 1 {
                     cell.sort_unstable_by(|a, b| {
-                        flat[*a as usize].min_depth.total_cmp(&flat[*b as usize].min_depth).then(a.cmp(b))
+                        let (a, b) = (&flat[*a as usize], &flat[*b as usize]);
+                        a.min_depth.total_cmp(&b.min_depth).then(a.triangle.cmp(&b.triangle))
                     });
                 }
             }
@@ -303,7 +324,7 @@ impl Grid {
             for cx in 0..self.nx {
                 // Sorted least deep first: the first entry is the cell's highest.
                 if let Some(&id) = self.cell(cx, cy).first() {
-                    level.min_depth[cy * self.nx + cx] = at_or_below(flat[id as usize].min_depth);
+                    level.min_depth[cy * self.nx + cx] = flat[id as usize].min_depth;
                 }
             }
         }
@@ -374,12 +395,32 @@ fn at_or_below(v: f64) -> f32 {
     if f64::from(f) > v { f.next_down() } else { f }
 }
 
-fn tri_min(t: &[DVec2; 3]) -> DVec2 {
-    t[0].min(t[1]).min(t[2])
+/// The nearest f32 no less than `v`.
+fn at_or_above(v: f64) -> f32 {
+    let f = v as f32;
+    if f64::from(f) < v { f.next_up() } else { f }
 }
 
-fn tri_max(t: &[DVec2; 3]) -> DVec2 {
-    t[0].max(t[1]).max(t[2])
+fn plane_box(corners: &[DVec2; 3]) -> (DVec2, DVec2) {
+    (corners[0].min(corners[1]).min(corners[2]), corners[0].max(corners[1]).max(corners[2]))
+}
+
+impl Flat {
+    fn new(t: &Triangle, triangle: u32, frame: Frame) -> Self {
+        let points = t.corners();
+        let plane = points.map(|p| frame.to_plane(p));
+        let (lo, hi) = plane_box(&plane);
+        let area = orient2d(coord(plane[0]), coord(plane[1]), coord(plane[2]));
+        let min_depth = points.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
+        Flat {
+            corners: t.0,
+            lo: Vec2::new(at_or_below(lo.x), at_or_below(lo.y)),
+            hi: Vec2::new(at_or_above(hi.x), at_or_above(hi.y)),
+            min_depth: at_or_below(min_depth),
+            triangle,
+            winding: if area == 0.0 { 0.0 } else { area.signum() as f32 },
+        }
+    }
 }
 
 #[cfg(test)]
@@ -409,9 +450,11 @@ mod tests {
 
     proptest::proptest! {
         #[test]
-        fn the_pyramid_rounds_heights_up(v in -1e6f64..1e6) {
+        fn rounding_to_f32_goes_the_safe_way(v in -1e6f64..1e6) {
             let f = at_or_below(v);
             proptest::prop_assert!(f64::from(f) <= v && f64::from(f.next_up()) > v);
+            let f = at_or_above(v);
+            proptest::prop_assert!(f64::from(f) >= v && f64::from(f.next_down()) < v);
         }
     }
 

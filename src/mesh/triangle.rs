@@ -6,6 +6,7 @@ use glam::{DVec3, Vec3};
 pub struct Triangle(pub [Vec3; 3]);
 
 impl Triangle {
+    #[inline]
     pub fn corners(&self) -> [DVec3; 3] {
         self.0.map(|v| v.as_dvec3())
     }

@@ -45,7 +45,7 @@ pub enum Stacking<'a> {
     Direction,
     /// The index finds where an offset point comes nearer to some other part of the surface
     /// than its offset (a concave region tighter than it): there the layer is clipped.
-    Normal(&'a PlanarIndex<'a>),
+    Normal(&'a PlanarIndex),
 }
 
 #[derive(Debug, Clone, PartialEq)]
