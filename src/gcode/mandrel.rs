@@ -220,8 +220,16 @@ impl Mandrel {
         let prusa = memchr::memmem::rfind(&file[cura..], b"\n;LAYER_CHANGE").map(|i| cura + i);
         let last_marker = if skim { prusa.unwrap_or(cura) } else { 0 };
         let mut reader = Reader { full_from: last_marker, ..Reader::default() };
-        for line in scan::lines(file) {
-            reader.line(&line, file);
+        let mut at = scan::text_start(file);
+        while at < file.len() {
+            at = match reader.skim_line_at(file, at) {
+                Some(next) => next,
+                None => {
+                    let line = scan::line_at(file, at);
+                    reader.line(&line, file);
+                    line.end
+                }
+            };
         }
         reader.finish(file.len())
     }
@@ -254,27 +262,34 @@ struct Deferred<'f> {
     pending: bool,
 }
 
-/// The words of a plain absolute `G0`/`G1` move with X, Y or Z (the fast path's lines), or
-/// `None` for anything to run in full.
-fn plain_move(code: &[u8]) -> Option<(bool, [Option<&[u8]>; 5])> {
-    let rapid = match code {
-        [b'G', b'0', rest @ ..] if rest.first().is_none_or(|c| *c == b' ' || *c == b'\t') => true,
-        [b'G', b'1', rest @ ..] if rest.first().is_none_or(|c| *c == b' ' || *c == b'\t') => false,
+/// A plain absolute `G0`/`G1` move with X, Y or Z (the fast path's lines): whether it is a rapid,
+/// its words' text, and where it ends in `text` (at a line ending or the end of `text`). `None`
+/// for anything to run in full. Reading up to the line ending lets the reader skim a move
+/// straight from the file, before it has looked for the line's end or a comment.
+fn plain_move(text: &[u8]) -> Option<(bool, [Option<&[u8]>; 5], usize)> {
+    let ends_word = |c: &u8| matches!(c, b' ' | b'\t' | b'\r' | b'\n');
+    let rapid = match text {
+        [b'G', b'0', rest @ ..] if rest.first().is_none_or(ends_word) => true,
+        [b'G', b'1', rest @ ..] if rest.first().is_none_or(ends_word) => false,
         _ => return None,
     };
     let mut words: [Option<&[u8]>; 5] = [None; 5]; // X Y Z E F
     let mut at = 2;
-    while at < code.len() {
-        while at < code.len() && (code[at] == b' ' || code[at] == b'\t') {
+    let end = loop {
+        while at < text.len() && (text[at] == b' ' || text[at] == b'\t') {
             at += 1;
         }
-        let Some(&letter) = code.get(at) else { break };
+        let letter = match text.get(at) {
+            None | Some(b'\n') => break at,
+            Some(b'\r') if text.get(at + 1) == Some(&b'\n') => break at,
+            Some(&letter) => letter,
+        };
         let start = at + 1;
         at = start;
-        while at < code.len() && matches!(code[at], b'0'..=b'9' | b'.' | b'-' | b'+') {
+        while at < text.len() && matches!(text[at], b'0'..=b'9' | b'.' | b'-' | b'+') {
             at += 1;
         }
-        if at == start || at < code.len() && !matches!(code[at], b' ' | b'\t' | b'\r') {
+        if at == start || text.get(at).is_some_and(|c| !ends_word(c)) {
             return None; // an exponent, a letter without a number, or text: the full reader decides
         }
         let slot = match letter {
@@ -285,12 +300,12 @@ fn plain_move(code: &[u8]) -> Option<(bool, [Option<&[u8]>; 5])> {
             b'F' => 4,
             _ => return None,
         };
-        words[slot] = Some(&code[start..at]);
-    }
+        words[slot] = Some(&text[start..at]);
+    };
     if words[0].is_none() && words[1].is_none() && words[2].is_none() {
         return None; // an E-only move may be a retraction
     }
-    Some((rapid, words))
+    Some((rapid, words, end))
 }
 
 #[derive(Default)]
@@ -358,24 +373,22 @@ impl<'f> Reader<'f> {
         }
     }
 
-    /// Skims a plain move when nothing needs its effect now; false when it must run in full.
-    fn skim(&mut self, line: &Line<'f>, code: &'f [u8]) -> bool {
+    /// Skims the plain move that `text` starts with (at `start` in the file) when nothing needs its
+    /// effect now, and tells where in `text` it ends; `None` when it must run in full.
+    fn skim(&mut self, start: usize, text: &'f [u8]) -> Option<usize> {
         let state = self.state.unwrap_or_default();
-        let must_run = line.start >= self.full_from
+        let must_run = start >= self.full_from
             || self.outer_wall
             || self.want_first_z
             || self.last_layer.is_none()
             || state.relative_xyz;
         if must_run {
-            return false;
+            return None;
         }
-        let Some((rapid, [x, y, z, e, feed])) = plain_move(code) else { return false };
+        let (rapid, [x, y, z, e, feed], end) = plain_move(text)?;
         match e {
             // Relative E adds up, so it is read now: the sum is the same in any order of moves.
-            Some(e) if state.e_is_relative() => {
-                let Some(delta) = scan::number(e) else { return false };
-                self.state().e += delta;
-            }
+            Some(e) if state.e_is_relative() => self.state().e += scan::number(e)?,
             Some(e) => self.deferred.e = Some(e),
             None => {}
         }
@@ -389,7 +402,17 @@ impl<'f> Reader<'f> {
         }
         // The retracted flag is left as it was: only the last layer's matters, and it is run in full.
         d.pending = true;
-        true
+        Some(end)
+    }
+
+    /// Skims the line at `at` if it is a plain move written plainly (no indent, number, comment or
+    /// checksum), straight from the file; returns where the next line starts. Most of a file's
+    /// lines take this path, which looks at each byte once.
+    fn skim_line_at(&mut self, file: &'f [u8], at: usize) -> Option<usize> {
+        let text = &file[at..];
+        let end = self.skim(at, text)?;
+        self.fan_off_at = None;
+        Some(at + end + text[end..].iter().take(2).position(|c| *c == b'\n').map_or(0, |i| i + 1))
     }
 
     fn state(&mut self) -> &mut MachineState {
@@ -407,7 +430,7 @@ impl<'f> Reader<'f> {
             let fan_off = code.first().is_some_and(|c| c.eq_ignore_ascii_case(&b'M'))
                 && code.trim_ascii().eq_ignore_ascii_case(b"M107");
             self.fan_off_at = if fan_off { self.fan_off_at.or(Some(line.start)) } else { None };
-            if !self.skim(line, code) {
+            if self.skim(line.start, code).is_none() {
                 self.settle();
                 self.code(code);
             }

@@ -43,25 +43,32 @@ impl<'a> Line<'a> {
     }
 }
 
-/// The file's lines. A UTF-8 byte-order mark before the first belongs to no line (it still
+/// Where the file's first line starts: a UTF-8 byte-order mark belongs to no line (it still
 /// passes through: files are copied by byte ranges, not by lines).
-pub fn lines(file: &[u8]) -> impl Iterator<Item = Line<'_>> {
-    let mut at = if file.starts_with(b"\xEF\xBB\xBF") { 3 } else { 0 };
-    std::iter::from_fn(move || {
-        if at >= file.len() {
-            return None;
+pub fn text_start(file: &[u8]) -> usize {
+    if file.starts_with(b"\xEF\xBB\xBF") { 3 } else { 0 }
+}
+
+/// The line that starts at `at`, which must be before the end of `file`.
+pub fn line_at(file: &[u8], at: usize) -> Line<'_> {
+    let (text_end, end) = match memchr(b'\n', &file[at..]) {
+        Some(i) => {
+            let nl = at + i;
+            let text_end = if nl > at && file[nl - 1] == b'\r' { nl - 1 } else { nl };
+            (text_end, nl + 1)
         }
-        let start = at;
-        let (text_end, end) = match memchr(b'\n', &file[at..]) {
-            Some(i) => {
-                let nl = at + i;
-                let text_end = if nl > start && file[nl - 1] == b'\r' { nl - 1 } else { nl };
-                (text_end, nl + 1)
-            }
-            None => (file.len(), file.len()),
-        };
-        at = end;
-        Some(Line { start, text: &file[start..text_end], end })
+        None => (file.len(), file.len()),
+    };
+    Line { start: at, text: &file[at..text_end], end }
+}
+
+/// The file's lines.
+pub fn lines(file: &[u8]) -> impl Iterator<Item = Line<'_>> {
+    let mut at = text_start(file);
+    std::iter::from_fn(move || {
+        let line = (at < file.len()).then(|| line_at(file, at))?;
+        at = line.end;
+        Some(line)
     })
 }
 
