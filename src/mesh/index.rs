@@ -11,7 +11,7 @@
 //! BVH ray tracers with floating-point slab and edge tests get wrong on grid-aligned patterns.
 
 use super::{Frame, Mesh, Triangle};
-use glam::{DVec2, DVec3, Vec2, Vec3};
+use glam::{DVec2, DVec3, Vec2};
 use rayon::prelude::*;
 use robust::{Coord, orient2d};
 
@@ -41,7 +41,7 @@ pub struct PlanarIndex {
 struct Flat {
     /// The facet's corners as the STL stores them: projected at query time by the same pure
     /// function as everywhere else, so shared vertices still land on the same plane point.
-    corners: [Vec3; 3],
+    facet: Triangle,
     /// The box of the projected corners, rounded outward to f32: most candidates fail it.
     lo: Vec2,
     hi: Vec2,
@@ -143,7 +143,7 @@ impl PlanarIndex {
             }
         }
         best.map(|(_, flat, point)| {
-            let mut normal = Triangle(flat.corners).area_vector().normalize();
+            let mut normal = flat.facet.area_vector().normalize();
             if normal.dot(self.frame.dir) > 0.0 {
                 normal = -normal;
             }
@@ -159,7 +159,7 @@ impl PlanarIndex {
         if s == 0.0 || q.cmplt(flat.lo.as_dvec2()).any() || q.cmpgt(flat.hi.as_dvec2()).any() {
             return None;
         }
-        let corners = Triangle(flat.corners).corners();
+        let corners = flat.facet.corners();
         let [a, b, c] = corners.map(|p| self.frame.to_plane(p));
         let wa = s * orient2d(coord(b), coord(c), coord(q));
         if wa < 0.0 {
@@ -238,7 +238,7 @@ impl PlanarIndex {
             let mut nearest: Option<f64> = None;
             let box_reach = DVec2::splat(reach);
             for &id in self.grid.cells_in(q - box_reach, q + box_reach) {
-                let d = Triangle(self.flat[id as usize].corners).closest_point(p).distance(p);
+                let d = self.flat[id as usize].facet.closest_point(p).distance(p);
                 if d <= radius && nearest.is_none_or(|n| d < n) {
                     nearest = Some(d);
                 }
@@ -413,7 +413,7 @@ impl Flat {
         let area = orient2d(coord(plane[0]), coord(plane[1]), coord(plane[2]));
         let min_depth = points.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
         Flat {
-            corners: t.0,
+            facet: *t,
             lo: Vec2::new(at_or_below(lo.x), at_or_below(lo.y)),
             hi: Vec2::new(at_or_above(hi.x), at_or_above(hi.y)),
             min_depth: at_or_below(min_depth),
