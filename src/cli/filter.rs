@@ -111,12 +111,26 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let mesh_name = p.mesh.display().to_string();
 
     let mut t = Timings::default();
-    let (file, mandrel) = Timings::time(&mut t.read_gcode_s, || -> Result<_, Error> {
-        let file = map_or_read(input)?;
-        let mandrel = Mandrel::read(&file).map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
-        Ok((file, mandrel))
-    })?;
-    let mesh = Timings::time(&mut t.read_mesh_s, || read_mesh(&p.mesh))?;
+    // The mesh is read and indexed while the G-code is read: neither needs the other, and a
+    // scanned mandrel of millions of facets takes longer than a big G-code. Errors are still told
+    // G-code first.
+    let (gcode, meshed) = std::thread::scope(|scope| {
+        let meshed = scope.spawn(|| -> Result<_, Error> {
+            let (mut read_s, mut build_s) = (0.0, 0.0);
+            let mesh = Timings::time(&mut read_s, || read_mesh(&p.mesh))?;
+            let index = Timings::time(&mut build_s, || PlanarIndex::build(&mesh, frame));
+            Ok((mesh, index, read_s, build_s))
+        });
+        let gcode = Timings::time(&mut t.read_gcode_s, || -> Result<_, Error> {
+            let file = map_or_read(input)?;
+            let mandrel = Mandrel::read(&file).map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
+            Ok((file, mandrel))
+        });
+        (gcode, meshed.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+    });
+    let (file, mandrel) = gcode?;
+    let (mesh, index, read_mesh_s, build_index_s) = meshed?;
+    (t.read_mesh_s, t.build_index_s) = (read_mesh_s, build_index_s);
 
     // Flags, then PrusaSlicer's environment for its post-processing scripts, then the file.
     let (file_says, env) = (mandrel.defaults(), slic3r_env::defaults());
@@ -141,7 +155,6 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         .or(file_says.initial_layer_height)
         .unwrap_or(layer_height);
 
-    let index = Timings::time(&mut t.build_index_s, || PlanarIndex::build(&mesh, frame));
     let bounds = mesh.bounds().expect("a read mesh has triangles");
 
     let placement_error =
