@@ -285,10 +285,7 @@ fn plain_move(text: &[u8]) -> Option<(bool, [Option<&[u8]>; 5], usize)> {
             Some(&letter) => letter,
         };
         let start = at + 1;
-        at = start;
-        while at < text.len() && matches!(text[at], b'0'..=b'9' | b'.' | b'-' | b'+') {
-            at += 1;
-        }
+        at = start + scan::number_len(&text[start..]);
         if at == start || text.get(at).is_some_and(|c| !ends_word(c)) {
             return None; // an exponent, a letter without a number, or text: the full reader decides
         }
@@ -376,7 +373,7 @@ impl<'f> Reader<'f> {
     /// Skims the plain move that `text` starts with (at `start` in the file) when nothing needs its
     /// effect now, and tells where in `text` it ends; `None` when it must run in full.
     fn skim(&mut self, start: usize, text: &'f [u8]) -> Option<usize> {
-        let state = self.state.unwrap_or_default();
+        let state = self.state.as_ref()?;
         let must_run = start >= self.full_from
             || self.outer_wall
             || self.want_first_z
@@ -385,10 +382,11 @@ impl<'f> Reader<'f> {
         if must_run {
             return None;
         }
+        let relative_e = state.e_is_relative();
         let (rapid, [x, y, z, e, feed], end) = plain_move(text)?;
         match e {
             // Relative E adds up, so it is read now: the sum is the same in any order of moves.
-            Some(e) if state.e_is_relative() => self.state().e += scan::number(e)?,
+            Some(e) if relative_e => self.state().e += scan::number(e)?,
             Some(e) => self.deferred.e = Some(e),
             None => {}
         }

@@ -104,6 +104,34 @@ pub fn words(code: &[u8]) -> impl Iterator<Item = (u8, f64)> + '_ {
     })
 }
 
+/// How many of `text`'s first bytes can be part of a number in a plain move (digits, `.`, `-`,
+/// `+`), looked at eight at a time: this is the inner loop of the reader's fast path.
+pub fn number_len(text: &[u8]) -> usize {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    const HIGH: u64 = 0x8080_8080_8080_8080;
+    let mut n = 0;
+    while let Some(chunk) = text.get(n..n + 8) {
+        let x = u64::from_le_bytes(chunk.try_into().expect("eight bytes"));
+        // Per byte, on its low seven bits (no carry crosses a byte): the high bit of each sum
+        // answers one question, and bytes of 0x80 and over are never number characters.
+        let y = x & !HIGH;
+        let at_least_2b = (y + 0x55 * ONES) & HIGH;
+        let at_most_39 = !(y + 0x46 * ONES) & HIGH;
+        let not = |byte: u64| ((y ^ (byte * ONES)) + 0x7F * ONES) & HIGH;
+        let good = at_least_2b & at_most_39 & not(b',' as u64) & not(b'/' as u64) & !(x & HIGH);
+        let bad = !good & HIGH;
+        if bad != 0 {
+            return n + (bad.trailing_zeros() / 8) as usize;
+        }
+        n += 8;
+    }
+    n + text[n..].iter().take_while(|c| is_number_byte(**c)).count()
+}
+
+fn is_number_byte(c: u8) -> bool {
+    matches!(c, b'0'..=b'9' | b'.' | b'-' | b'+')
+}
+
 /// Powers of ten that f64 holds exactly.
 const POW10: [f64; 16] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15];
 
@@ -154,6 +182,15 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
+        /// Eight bytes at a time count what one at a time counts, whatever the bytes.
+        #[test]
+        fn number_runs_are_measured_exactly(text in proptest::collection::vec(any::<u8>(), 0..40), number in "[-+.0-9]{0,20}") {
+            let mut bytes = number.into_bytes();
+            bytes.extend(text);
+            let expected = bytes.iter().take_while(|c| is_number_byte(**c)).count();
+            prop_assert_eq!(number_len(&bytes), expected);
+        }
+
         /// The fast reading of a decimal is the standard parser's, bit for bit.
         #[test]
         fn numbers_read_as_the_standard_parser_reads_them(int in 0u64..10_000_000, frac in 0u64..100_000_000, digits in 0usize..9, negative: bool) {
