@@ -4,13 +4,14 @@ use super::args::FilterArgs;
 use super::args::{OnCollision, StackMode};
 use super::cast::Caster;
 use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
-use super::output::{write_file_with, write_output};
+use super::copy_ahead;
+use super::output::{PendingFile, write_output};
 use super::preview::{self, Scene};
 use super::report::{CollisionReport, GapReport, MandrelReport, Report, Timings};
 use super::slic3r_env;
 use crate::Error;
 use crate::gcode::Mandrel;
-use crate::gcode::assemble::{Combined, Piece, PrintSettings, combine};
+use crate::gcode::assemble::{Combined, PrintSettings, combine};
 use crate::gcode::mandrel::Bed;
 use crate::gcode::placement::{PlacementError, check_fit, detect_offset};
 use crate::gcode::printed::PrintedTop;
@@ -20,7 +21,7 @@ use crate::projection::head::{self, SlopeStats};
 use crate::projection::{Course, Layer, LayerPlan, MAX_POINTS, Stacking, pieces, stack_layers};
 use glam::{DVec2, DVec3};
 use std::fs::File;
-use std::io::{Read, Seek, SeekFrom, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::path::Path;
 use std::time::Instant;
 
@@ -59,10 +60,51 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         return Err(Error::Usage("give at least one --pattern SPEC (`conformal patterns` lists them)".into()));
     }
     let started = Instant::now();
-    let mut job = prepare(args, args.on_collision)?;
-    let combined = job.combined.as_ref().expect("patterns were given");
+    // From a file to a file, the mandrel's bytes are copied file to file (`copy_file_range` on
+    // Linux, as `cp` does), most of them while the job is prepared; otherwise they are written
+    // from the bytes read.
+    let target = target.filter(|t| *t != Path::new("-"));
+    let input = args.input.as_deref().filter(|p| *p != Path::new("-"));
+    // A pipe named as the input (`<(…)`) is read once, by the job: only a regular file is copied.
+    let input = input.filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file()));
+    let file_to_file = target.zip(input).and_then(|(target, input)| {
+        let pending = PendingFile::create(target).ok()?; // a target that cannot be made is reported below
+        Some((pending, input))
+    });
+    let mut job;
+    match file_to_file {
+        Some((mut pending, input)) => {
+            let stop = AtomicBool::new(false);
+            let out = pending.file().try_clone().ok();
+            let prepared = std::thread::scope(|scope| {
+                let copying = out.map(|out| scope.spawn(|| copy_ahead::copy_layers(input, out, &stop)));
+                let prepared = prepare(args, args.on_collision);
+                stop.store(prepared.is_err(), Ordering::Relaxed);
+                let ahead = copying.and_then(|c| c.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
+                prepared.map(|job| (job, ahead))
+            });
+            let ahead;
+            (job, ahead) = prepared?;
+            let combined = job.combined.as_ref().expect("patterns were given");
+            Timings::time(&mut job.report.timings.write_s, || -> Result<(), Error> {
+                let mut source = File::open(input).map_err(|source| Error::Io { path: display(Some(input)), source })?;
+                if !source.metadata().is_ok_and(|m| m.len() == job.file.len() as u64) {
+                    return Err(pending.error(std::io::Error::other("the G-code changed while it was read")));
+                }
+                copy_ahead::write_combined(pending.file(), &mut source, combined, job.file.len(), ahead)
+                    .map_err(|e| pending.error(e))?;
+                pending.persist()
+            })?;
+        }
+        None => {
+            job = prepare(args, args.on_collision)?;
+            let combined = job.combined.as_ref().expect("patterns were given");
+            Timings::time(&mut job.report.timings.write_s, || {
+                write_output(target, |w| combined.write_to(&job.file, w))
+            })?;
+        }
+    }
     let t = &mut job.report.timings;
-    Timings::time(&mut t.write_s, || write_combined(target, args.input.as_deref(), &job.file, combined))?;
     t.total_s = started.elapsed().as_secs_f64();
     if args.verbose {
         eprintln!("{}", t.line());
@@ -71,33 +113,6 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         write_output(Some(path), |w| w.write_all(job.report.to_json().as_bytes()))?;
     }
     Ok(())
-}
-
-/// Writes the combined file. From a file to a file, the mandrel's bytes are copied file to file
-/// (`copy_file_range` on Linux, as `cp` does), which on a big G-code is several times faster than
-/// writing them out of memory; otherwise they are written from the bytes read.
-fn write_combined(target: Option<&Path>, input: Option<&Path>, file: &[u8], combined: &Combined) -> Result<(), Error> {
-    let source = input.filter(|p| *p != Path::new("-")).and_then(|p| File::open(p).ok());
-    match (target.filter(|t| *t != Path::new("-")), source) {
-        (Some(target), Some(mut source)) if source.metadata().is_ok_and(|m| m.len() == file.len() as u64) => {
-            write_file_with(target, |out| {
-                for piece in combined.pieces(file.len()) {
-                    match piece {
-                        Piece::Mandrel(range) => {
-                            source.seek(SeekFrom::Start(range.start as u64))?;
-                            let want = range.len() as u64;
-                            if std::io::copy(&mut (&mut source).take(want), out)? != want {
-                                return Err(std::io::Error::other("the G-code changed while it was read"));
-                            }
-                        }
-                        Piece::New(bytes) => out.write_all(bytes)?,
-                    }
-                }
-                Ok(())
-            })
-        }
-        _ => write_output(target, |w| combined.write_to(file, w)),
-    }
 }
 
 /// Reads, places, projects, orders and assembles; writes nothing.
@@ -162,7 +177,8 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let mut report = Report {
         triangles: mesh.triangles.len(),
         degenerate_triangles: mesh.degenerate_dropped,
-        mandrel: Some(MandrelReport::of(&mandrel, &file)),
+        // Only a report shows it, and finding its line counts every line up to the insertion.
+        mandrel: p.report.is_some().then(|| MandrelReport::of(&mandrel, &file)),
         ..Report::default()
     };
     let clock = Instant::now();

@@ -5,6 +5,7 @@ use super::args::{FilterArgs, OnCollision};
 use super::filter::prepare;
 use super::inputs::display;
 use super::output::write_output;
+use super::report::MandrelReport;
 use crate::Error;
 use std::fmt::Write as _;
 
@@ -20,7 +21,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     let mut say = |label: &str, text: String| {
         let _ = writeln!(out, "{label:<10} {text}");
     };
-    let mandrel = r.mandrel.as_ref().expect("the filter reports the mandrel");
+    let mandrel = r.mandrel.clone().unwrap_or_else(|| MandrelReport::of(m, &job.file));
     say(
         "G-code",
         format!(

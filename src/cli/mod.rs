@@ -2,6 +2,7 @@
 
 mod args;
 mod cast;
+mod copy_ahead;
 mod filter;
 mod inputs;
 mod inspect;

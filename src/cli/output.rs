@@ -4,7 +4,7 @@
 use crate::Error;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Writes to `path` atomically, or to stdout when there is none. A closed pipe (`| head`) ends
 /// the output quietly.
@@ -22,32 +22,56 @@ pub fn write_output(path: Option<&Path>, write: impl FnOnce(&mut dyn Write) -> i
 }
 
 fn write_file(path: &Path, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> Result<(), Error> {
-    write_file_with(path, |file| {
-        let mut out = BufWriter::with_capacity(1 << 16, file);
+    let mut pending = PendingFile::create(path)?;
+    let written = {
+        let mut out = BufWriter::with_capacity(1 << 16, pending.file());
         write(&mut out).and_then(|()| out.flush())
-    })
+    };
+    written.map_err(|source| pending.error(source))?;
+    pending.persist()
 }
 
-/// Writes the file `path` atomically through `write`, which gets the temporary file itself (so it
-/// can have the kernel copy into it).
-pub fn write_file_with(path: &Path, write: impl FnOnce(&mut File) -> io::Result<()>) -> Result<(), Error> {
-    let io = |source| Error::Io { path: path.display().to_string(), source };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let mut temp = tempfile::Builder::new().prefix(".conformal-").tempfile_in(dir).map_err(io)?;
-    write(temp.as_file_mut()).map_err(io)?;
-    // Keep an existing file's permissions; a new one gets the usual 0644, not the temp file's 0600.
-    let permissions = match std::fs::metadata(path) {
-        Ok(meta) => meta.permissions(),
-        Err(_) => new_file_permissions(),
-    };
-    temp.as_file().set_permissions(permissions).map_err(io)?;
-    // No fsync: the rename is atomic for every other process, a killed run leaves the old file,
-    // and waiting for the disk would double the time of a run on a big file (as `cp` does not).
-    temp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+/// A file being written: a temporary file beside its path, renamed over it once whole. Dropped
+/// before that, it is deleted, and the path keeps what it had.
+pub struct PendingFile {
+    temp: tempfile::NamedTempFile,
+    path: PathBuf,
+}
+
+impl PendingFile {
+    pub fn create(path: &Path) -> Result<Self, Error> {
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let temp = tempfile::Builder::new()
+            .prefix(".conformal-")
+            .tempfile_in(dir)
+            .map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+        Ok(Self { temp, path: path.to_path_buf() })
+    }
+
+    pub fn file(&mut self) -> &mut File {
+        self.temp.as_file_mut()
+    }
+
+    pub fn error(&self, source: io::Error) -> Error {
+        Error::Io { path: self.path.display().to_string(), source }
+    }
+
+    pub fn persist(self) -> Result<(), Error> {
+        // Keep an existing file's permissions; a new one gets the usual 0644, not the temp file's 0600.
+        let permissions = match std::fs::metadata(&self.path) {
+            Ok(meta) => meta.permissions(),
+            Err(_) => new_file_permissions(),
+        };
+        self.temp.as_file().set_permissions(permissions).map_err(|e| self.error(e))?;
+        // No fsync: the rename is atomic for every other process, a killed run leaves the old file,
+        // and waiting for the disk would double the time of a run on a big file (as `cp` does not).
+        let path = self.path.clone();
+        self.temp.persist(&path).map_err(|e| Error::Io { path: path.display().to_string(), source: e.error })?;
+        Ok(())
+    }
 }
 
 #[cfg(unix)]

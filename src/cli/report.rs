@@ -111,7 +111,7 @@ impl Report {
     }
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct MandrelReport {
     pub dialect: Dialect,
     pub flavor: String,

@@ -215,11 +215,8 @@ impl Mandrel {
             return Err(GcodeError::Empty);
         }
         // From the last layer marker on, every line is run in full: that is where the new layers go.
-        // Cura's marker is found near the end; PrusaSlicer's is looked for only after it.
-        let cura = memchr::memmem::rfind(file, b"\n;LAYER:").unwrap_or(0);
-        let prusa = memchr::memmem::rfind(&file[cura..], b"\n;LAYER_CHANGE").map(|i| cura + i);
-        let last_marker = if skim { prusa.unwrap_or(cura) } else { 0 };
-        let mut reader = Reader { full_from: last_marker, ..Reader::default() };
+        let full_from = if skim { last_layer_marker(file) } else { 0 };
+        let mut reader = Reader { full_from, ..Reader::default() };
         let mut at = scan::text_start(file);
         while at < file.len() {
             at = match reader.skim_line_at(file, at) {
@@ -233,6 +230,20 @@ impl Mandrel {
         }
         reader.finish(file.len())
     }
+}
+
+/// Where the last layer's marker line begins (its newline before), or 0 if there is none. Cura's
+/// marker is found near the end; PrusaSlicer's is looked for only after it.
+pub fn last_layer_marker(file: &[u8]) -> usize {
+    let cura = memchr::memmem::rfind(file, b"\n;LAYER:").unwrap_or(0);
+    memchr::memmem::rfind(&file[cura..], b"\n;LAYER_CHANGE").map_or(cura, |i| cura + i)
+}
+
+/// Where the first layer's marker line begins (its newline before), if there is one.
+pub fn first_layer_marker(file: &[u8]) -> Option<usize> {
+    let cura = memchr::memmem::find(file, b"\n;LAYER:");
+    let prusa = memchr::memmem::find(&file[..cura.unwrap_or(file.len())], b"\n;LAYER_CHANGE");
+    prusa.or(cura)
 }
 
 /// Where a layer ends, and the machine as it stands there: the insertion point, once it is the last.
