@@ -1,0 +1,62 @@
+//! From a file to a file, the mandrel's layers are copied into the output while the job is
+//! prepared, at the offsets they have in the input. The file must be the one the pipe gives,
+//! whether those offsets held (the header kept its length) or not (it grew, and the copy was
+//! written over).
+
+mod common;
+use common::*;
+use std::path::Path;
+
+/// The same job three ways: `-o FILE`, `--in-place` on a copy, and stdout.
+fn three_ways(mesh: &str, gcode: &str, args: &[&str]) -> [Vec<u8>; 3] {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = repo(mesh);
+    let mut job: Vec<&str> = vec!["--mesh", mesh.to_str().unwrap()];
+    job.extend(args);
+    let run = |extra: &[&str], input: &Path| {
+        let out = conformal().args(&job).args(extra).arg(input).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        out.stdout
+    };
+    let target = dir.path().join("out.gcode");
+    // An older, longer file at the target: whatever of it the new one does not cover must go.
+    std::fs::write(&target, vec![b';'; std::fs::metadata(repo(gcode)).unwrap().len() as usize * 2]).unwrap();
+    assert!(run(&["-o", target.to_str().unwrap()], &repo(gcode)).is_empty());
+    let in_place = dir.path().join("in_place.gcode");
+    std::fs::copy(repo(gcode), &in_place).unwrap();
+    assert!(run(&["--in-place"], &in_place).is_empty());
+    let piped = run(&[], &repo(gcode));
+    [std::fs::read(&target).unwrap(), std::fs::read(&in_place).unwrap(), piped]
+}
+
+fn header_value(file: &[u8], key: &str) -> String {
+    let text = String::from_utf8_lossy(file);
+    text.lines().find_map(|l| l.strip_prefix(key)).unwrap_or_else(|| panic!("no {key}")).to_string()
+}
+
+#[test]
+fn when_the_header_keeps_its_length_the_file_is_the_pipes() {
+    for (mesh, gcode) in [
+        ("tests/fixtures/dome_small.stl", "tests/fixtures/dome_small.gcode"),
+        (SADDLE_STL, SADDLE_GCODE),
+        (SADDLE_STL, "tests/fixtures/saddle_prusa.gcode"),
+    ] {
+        let [to_file, in_place, piped] = three_ways(mesh, gcode, &["--pattern", "hilbert:order=3,size=10"]);
+        assert!(piped.len() > std::fs::metadata(repo(gcode)).unwrap().len() as usize, "{gcode}: a layer was added");
+        assert!(to_file == piped, "{gcode}: -o differs from stdout");
+        assert!(in_place == piped, "{gcode}: --in-place differs from stdout");
+    }
+}
+
+#[test]
+fn when_the_header_grows_the_copy_is_written_over() {
+    // Ten layers and ninety more: `;LAYER_COUNT:10` becomes `;LAYER_COUNT:100`, one byte longer,
+    // so every byte after it sits one further on than the copy put it.
+    let gcode = "tests/fixtures/dome_small.gcode";
+    assert_eq!(header_value(&std::fs::read(repo(gcode)).unwrap(), ";LAYER_COUNT:"), "10");
+    let args = ["--pattern", "hilbert:order=2,size=6", "--layers", "90"];
+    let [to_file, in_place, piped] = three_ways("tests/fixtures/dome_small.stl", gcode, &args);
+    assert_eq!(header_value(&piped, ";LAYER_COUNT:"), "100");
+    assert!(to_file == piped, "-o differs from stdout");
+    assert!(in_place == piped, "--in-place differs from stdout");
+}
