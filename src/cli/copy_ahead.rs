@@ -37,6 +37,7 @@ pub fn copy_layers(input: &Path, mut out: File, stop: &AtomicBool) -> Option<Ran
         if copy_range(&mut source, &mut out, at, at, want).ok()? != want {
             return None;
         }
+        start_writeback(&out, at, want);
         at += want;
     }
     Some(layers)
@@ -89,3 +90,19 @@ fn copy_range(source: &mut File, out: &mut File, from: u64, to: u64, len: u64) -
     out.seek(SeekFrom::Start(to))?;
     io::copy(&mut Read::take(source, len), out)
 }
+
+/// Starts writing the copied pages to disk now, from this thread, rather than when the rename
+/// replaces the old file: there ext4 starts the writeback of a file renamed over another (its
+/// `auto_da_alloc`), and allocating the blocks of 100 MB there took 0.06 s of the main thread.
+#[cfg(target_os = "linux")]
+fn start_writeback(out: &File, offset: u64, len: u64) {
+    use std::os::fd::AsRawFd;
+    // SAFETY: a plain system call on an open descriptor, with no memory passed; it only asks the
+    // kernel to start writing, and a failure changes nothing but the timing.
+    unsafe {
+        libc::sync_file_range(out.as_raw_fd(), offset as i64, len as i64, libc::SYNC_FILE_RANGE_WRITE);
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn start_writeback(_: &File, _: u64, _: u64) {}

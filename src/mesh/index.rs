@@ -227,13 +227,14 @@ impl PlanarIndex {
 
     /// The distance from `p` to the nearest facet, if one lies within `radius`.
     ///
-    /// The search box grows from a few cells, doubling until it holds a facet nearer than its
-    /// half-width (a facet within distance h of `p` has a point within h of it in the plane, so it
-    /// is in the box) or reaches `radius`: on a fine mesh the whole radius can hold millions of
-    /// triangles, while the nearest is usually a few cells away.
+    /// The search box grows from one cell each way, doubling until it holds a facet nearer than
+    /// its half-width (a facet within distance h of `p` has a point within h of it in the plane,
+    /// so it is in the box) or reaches `radius`: on a fine mesh the whole radius can hold millions
+    /// of triangles, while the nearest is usually a cell or two away (the fit's wall points, half
+    /// a line width from the mesh, are answered from 3 × 3 cells instead of 9 × 9).
     pub fn distance_within(&self, p: DVec3, radius: f64) -> Option<f64> {
         let q = self.frame.to_plane(p);
-        let mut reach = (4.0 * self.grid.cell).min(radius);
+        let mut reach = self.grid.cell.min(radius);
         loop {
             let mut nearest: Option<f64> = None;
             let box_reach = DVec2::splat(reach);
