@@ -254,9 +254,12 @@ fn the_report_and_verbose_line_split_the_time_into_stages() {
     let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
     let t = &r["timings"];
     let keys = ["read_gcode_s", "read_mesh_s", "build_index_s", "place_s", "project_s", "emit_s", "write_s"];
-    let sum: f64 = keys.iter().map(|k| t[k].as_f64().unwrap()).sum();
-    let total = t["total_s"].as_f64().unwrap();
-    assert!(keys.iter().all(|k| t[k].as_f64().unwrap() > 0.0), "{t}");
+    let s = |k: &str| t[k].as_f64().unwrap();
+    // The mesh is read and indexed while the G-code is read: the longer of the two counts.
+    let reading = s("read_gcode_s").max(s("read_mesh_s") + s("build_index_s"));
+    let sum = reading + ["place_s", "project_s", "emit_s", "write_s"].iter().map(|k| s(k)).sum::<f64>();
+    let total = s("total_s");
+    assert!(keys.iter().all(|k| s(k) > 0.0), "{t}");
     assert!(sum <= total && sum > 0.9 * total, "the stages account for the run: {sum} of {total}");
 }
 

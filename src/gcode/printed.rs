@@ -6,6 +6,8 @@ use super::machine::Action;
 use super::mandrel::LayerSpan;
 use super::scan;
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
+use std::collections::HashMap;
 
 /// The highest printed bead top over a grid of the bed, within a box of interest.
 pub struct PrintedTop {
@@ -35,39 +37,43 @@ impl PrintedTop {
         let size = box_hi - box_lo;
         let cell = CELL_MM.max((size.x * size.y / MAX_CELLS as f64).sqrt());
         let (nx, ny) = (((size.x / cell).ceil() as usize).max(1), ((size.y / cell).ceil() as usize).max(1));
-        let mut printed = PrintedTop { origin: box_lo, cell, nx, ny, top: vec![f32::NEG_INFINITY; nx * ny] };
-        let half = line_width / 2.0;
-        // A layer byte for byte like one read already (past its marker), from the same place at
-        // the same height, adds nothing to the highest top. Layers are told apart by height, start
-        // and length first, and only those alike in all three are compared byte for byte.
-        type Alike = (u64, [u64; 3], usize);
-        let mut seen: std::collections::HashMap<Alike, Vec<&[u8]>> = Default::default();
-        for layer in layers.iter().filter(|l| l.z >= z_lo && l.z <= z_hi) {
-            let bytes = &file[layer.bytes.clone()];
-            let body = memchr::memchr(b'\n', bytes).map_or(bytes, |i| &bytes[i..]);
-            let key = (layer.z.to_bits(), layer.start.position.to_array().map(f64::to_bits), body.len());
-            let alike = seen.entry(key).or_default();
-            if alike.contains(&body) {
+        let empty = || PrintedTop { origin: box_lo, cell, nx, ny, top: vec![f32::NEG_INFINITY; nx * ny] };
+        let in_range: Vec<&LayerSpan> = layers.iter().filter(|l| l.z >= z_lo && l.z <= z_hi).collect();
+        let layers = distinct(file, &in_range);
+        let draw = |layers: &[&LayerSpan]| {
+            let mut printed = empty();
+            for layer in layers {
+                printed.draw_layer(file, layer, line_width / 2.0, box_lo, box_hi);
+            }
+            printed
+        };
+        // Two halves of the layers on two cores, each into its own grid, when a second grid is
+        // small; the higher top of the two is the same whichever bead was drawn first.
+        if nx * ny > MAX_CELLS / 4 || layers.len() < 4 {
+            return draw(&layers);
+        }
+        let (first, second) = layers.split_at(layers.len() / 2);
+        let (mut printed, other) = rayon::join(|| draw(first), || draw(second));
+        printed.top.iter_mut().zip(other.top).for_each(|(top, other)| *top = top.max(other));
+        printed
+    }
+
+    fn draw_layer(&mut self, file: &[u8], layer: &LayerSpan, half: f64, box_lo: DVec2, box_hi: DVec2) {
+        let mut state = layer.start;
+        for line in scan::lines(&file[layer.bytes.clone()]) {
+            let code = line.code();
+            if code.is_empty() {
                 continue;
             }
-            alike.push(body);
-            let mut state = layer.start;
-            for line in scan::lines(&file[layer.bytes.clone()]) {
-                let code = line.code();
-                if code.is_empty() {
-                    continue;
-                }
-                if let Action::Move(m) = state.execute(code)
-                    && m.extruded > 0.0
-                    && m.xy_given
-                {
-                    for [from, to] in m.segments() {
-                        printed.bead(from, to, half, box_lo, box_hi);
-                    }
+            if let Action::Move(m) = state.execute(code)
+                && m.extruded > 0.0
+                && m.xy_given
+            {
+                for [from, to] in m.segments() {
+                    self.bead(from, to, half, box_lo, box_hi);
                 }
             }
         }
-        printed
     }
 
     /// Marks the cells whose centres a bead covers: row by row, the bead (a capsule around the
@@ -108,6 +114,41 @@ impl PrintedTop {
         let top = self.top[cy * self.nx + cx];
         top.is_finite().then_some(top as f64)
     }
+}
+
+/// The layers less those byte for byte like one before them (past their marker), from the same
+/// place at the same height: they add nothing to the highest top. Layers are told apart by
+/// height, start and length first; those alike in all three are compared byte for byte, with
+/// the first of their kind on every core (a file that repeats its layers repeats most of them).
+fn distinct<'l>(file: &[u8], layers: &[&'l LayerSpan]) -> Vec<&'l LayerSpan> {
+    type Alike = (u64, [u64; 3], usize);
+    let body = |layer: &LayerSpan| {
+        let bytes = &file[layer.bytes.clone()];
+        memchr::memchr(b'\n', bytes).map_or(bytes, |i| &bytes[i..])
+    };
+    let bodies: Vec<&[u8]> = layers.iter().map(|l| body(l)).collect();
+    let keys: Vec<Alike> = layers
+        .iter()
+        .zip(&bodies)
+        .map(|(l, b)| (l.z.to_bits(), l.start.position.to_array().map(f64::to_bits), b.len()))
+        .collect();
+    let mut first_of: HashMap<Alike, usize> = HashMap::new();
+    let firsts: Vec<usize> = keys.iter().enumerate().map(|(i, key)| *first_of.entry(*key).or_insert(i)).collect();
+    let repeats_first: Vec<bool> =
+        (0..layers.len()).into_par_iter().map(|i| firsts[i] != i && bodies[i] == bodies[firsts[i]]).collect();
+    let mut seen: HashMap<Alike, Vec<&[u8]>> = HashMap::new();
+    let mut kept = Vec::new();
+    for (i, layer) in layers.iter().enumerate() {
+        if repeats_first[i] {
+            continue;
+        }
+        let alike = seen.entry(keys[i]).or_default();
+        if !alike.contains(&bodies[i]) {
+            alike.push(bodies[i]);
+            kept.push(*layer);
+        }
+    }
+    kept
 }
 
 /// Where the capsule of radius `half` around segment a..a+d meets the line at height `y`.
