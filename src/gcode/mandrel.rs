@@ -277,7 +277,7 @@ struct Deferred<'f> {
 /// its words' text, and where it ends in `text` (at a line ending or the end of `text`). `None`
 /// for anything to run in full. Reading up to the line ending lets the reader skim a move
 /// straight from the file, before it has looked for the line's end or a comment.
-fn plain_move(text: &[u8]) -> Option<(bool, [Option<&[u8]>; 5], usize)> {
+fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
     let ends_word = |c: &u8| matches!(c, b' ' | b'\t' | b'\r' | b'\n');
     let rapid = match text {
         [b'G', b'0', rest @ ..] if rest.first().is_none_or(ends_word) => true,
@@ -313,7 +313,15 @@ fn plain_move(text: &[u8]) -> Option<(bool, [Option<&[u8]>; 5], usize)> {
     if words[0].is_none() && words[1].is_none() && words[2].is_none() {
         return None; // an E-only move may be a retraction
     }
-    Some((rapid, words, end))
+    Some(PlainMove { rapid, words, end })
+}
+
+/// A plain move's reading: whether it is a rapid, the text of its X, Y, Z, E and F numbers, and
+/// where it ends in the text it was read from.
+struct PlainMove<'a> {
+    rapid: bool,
+    words: [Option<&'a [u8]>; 5],
+    end: usize,
 }
 
 #[derive(Default)]
@@ -394,7 +402,7 @@ impl<'f> Reader<'f> {
             return None;
         }
         let relative_e = state.e_is_relative();
-        let (rapid, [x, y, z, e, feed], end) = plain_move(text)?;
+        let PlainMove { rapid, words: [x, y, z, e, feed], end } = plain_move(text)?;
         match e {
             // Relative E adds up, so it is read now: the sum is the same in any order of moves.
             Some(e) if relative_e => self.state().e += scan::number(e)?,
