@@ -68,6 +68,20 @@ impl Move {
     pub fn is_retraction(&self) -> bool {
         !self.xy_given && !self.z_given && self.extruded < 0.0
     }
+
+    /// Lays a bead: pushes filament while it moves across the bed.
+    pub fn lays_bead(&self) -> bool {
+        self.extruded > 0.0 && self.xy_given
+    }
+}
+
+/// The moves of a stretch of G-code, run from the machine state where it begins: how a reader of
+/// part of a file (the printed top, the outer walls) follows it.
+pub fn moves(text: &[u8], mut state: MachineState) -> impl Iterator<Item = Move> + '_ {
+    scan::lines(text).filter_map(move |line| match state.execute(line.code()) {
+        Action::Move(step) => Some(step),
+        _ => None,
+    })
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,9 +2,8 @@
 //! own G-code, say how high printed plastic stands at each point: the top of the highest bead
 //! there, which is where the nozzle ran when it laid it.
 
-use super::machine::Action;
+use super::machine::{self, Move};
 use super::mandrel::LayerSpan;
-use super::scan;
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -59,19 +58,9 @@ impl PrintedTop {
     }
 
     fn draw_layer(&mut self, file: &[u8], layer: &LayerSpan, half: f64, box_lo: DVec2, box_hi: DVec2) {
-        let mut state = layer.start;
-        for line in scan::lines(&file[layer.bytes.clone()]) {
-            let code = line.code();
-            if code.is_empty() {
-                continue;
-            }
-            if let Action::Move(m) = state.execute(code)
-                && m.extruded > 0.0
-                && m.xy_given
-            {
-                for [from, to] in m.segments() {
-                    self.bead(from, to, half, box_lo, box_hi);
-                }
+        for step in machine::moves(&file[layer.bytes.clone()], layer.start).filter(Move::lays_bead) {
+            for [from, to] in step.segments() {
+                self.bead(from, to, half, box_lo, box_hi);
             }
         }
     }
