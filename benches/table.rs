@@ -76,6 +76,8 @@ fn main() {
             let p = project(points, &index, no_split).unwrap();
             assert_eq!(p.missed, 0, "every point is over the saddle");
         };
+        let rays = || assert_eq!(path.iter().filter_map(|q| index.first_hit(*q)).count(), path.len());
+        let rays1 = one_core(|| median_secs(3, rays));
         let ordered1 = one_core(|| median_secs(3, || cast(&path_job)));
         let ordered2 = median_secs(3, || cast(&path_job));
         let random1 = one_core(|| median_secs(3, || cast(&random_job)));
@@ -94,15 +96,21 @@ fn main() {
             let out = Command::new(&embree).arg(&stl_path).arg(&points_path).arg("3").output().unwrap();
             let text = String::from_utf8_lossy(&out.stdout);
             if let Some(rate) = text.split_whitespace().next().and_then(|r| r.parse::<f64>().ok()) {
-                let ours = path.len() as f64 / ordered1;
+                let ours = path.len() as f64 / rays1;
                 baseline =
                     format!("Embree 3 single rays, one core: {:.1} M rays/s; ours ×{:.2}", rate / 1e6, ours / rate);
             }
         }
         row(
-            &format!("projection, path order, {} points, {n} triangles", path.len()),
-            format!("{} on one core, {} on two", mps(path.len(), ordered1), mps(path.len(), ordered2)),
+            &format!("rays alone, path order, {n} triangles (each hit's point, normal and triangle; none kept)"),
+            format!("{} on one core", mps(path.len(), rays1)),
             baseline,
+            "",
+        );
+        row(
+            &format!("projection, path order, {} points, {n} triangles (every hit kept, in runs)", path.len()),
+            format!("{} on one core, {} on two", mps(path.len(), ordered1), mps(path.len(), ordered2)),
+            String::new(),
             goal,
         );
         row(
