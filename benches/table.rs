@@ -76,8 +76,13 @@ fn main() {
             let p = project(points, &index, no_split).unwrap();
             assert_eq!(p.missed, 0, "every point is over the saddle");
         };
-        let rays = || assert_eq!(path.iter().filter_map(|q| index.first_hit(*q)).count(), path.len());
-        let rays1 = one_core(|| median_secs(3, rays));
+        let mut hits = vec![None; path.len()];
+        let rays1 = one_core(|| {
+            median_secs(3, || {
+                index.first_hits(&path, &mut hits);
+                assert!(hits.iter().all(Option::is_some));
+            })
+        });
         let ordered1 = one_core(|| median_secs(3, || cast(&path_job)));
         let ordered2 = median_secs(3, || cast(&path_job));
         let random1 = one_core(|| median_secs(3, || cast(&random_job)));
@@ -102,7 +107,7 @@ fn main() {
             }
         }
         row(
-            &format!("rays alone, path order, {n} triangles (each hit's point, normal and triangle; none kept)"),
+            &format!("rays alone, path order, {n} triangles (each hit's point, normal and triangle, into one buffer)"),
             format!("{} on one core", mps(path.len(), rays1)),
             baseline,
             "",

@@ -62,7 +62,9 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     let mut hits: Vec<Option<Hit>> = Vec::with_capacity(BATCH);
     let mut flush =
         |batch: &mut Vec<DVec2>, path_ends: &mut Vec<usize>, projection: &mut Projection, run: &mut Vec<Hit>| {
-            batch.par_iter().with_min_len(4096).map(|q| index.first_hit(*q)).collect_into_vec(&mut hits);
+            hits.clear();
+            hits.resize(batch.len(), None);
+            hits.par_chunks_mut(4096).zip(batch.par_chunks(4096)).for_each(|(hits, points)| index.first_hits(points, hits));
             let mut ends = path_ends.iter().peekable();
             for (i, hit) in hits.drain(..).enumerate() {
                 match hit {
