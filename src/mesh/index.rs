@@ -62,6 +62,7 @@ struct Grid {
     origin: DVec2,
     far: DVec2,
     cell: f64,
+    per_cell: f64,
     nx: usize,
     ny: usize,
     /// Cell c holds the triangles `ids[starts[c]..starts[c + 1]]`, least deep first. Cells are
@@ -72,6 +73,9 @@ struct Grid {
 }
 
 const TILE: usize = 8;
+
+/// Where asking memory ahead starts to pay (measured on this project's machine: even at 500k).
+const PREFETCH_FROM: usize = 500_000;
 
 struct Level {
     nx: usize,
@@ -155,18 +159,35 @@ impl PlanarIndex {
     /// ahead for what the coming points' queries read, in three steps as each address becomes
     /// known (the cell's entry 16 points ahead, its list 8 ahead, its first records 4 ahead), so
     /// that on a mesh far bigger than the caches a path's points do not each wait for memory in
-    /// turn (4M triangles: 150 → 90 ns a point).
+    /// turn (4M triangles: 150 → 85 ns a point; 1M: 85 → 75 ns). Below half a million
+    /// triangles (32 MB of records) the index mostly stays in the caches, and asking costs more
+    /// than it saves (100k: 62 → 79 ns), so the points are simply cast in turn.
     pub fn first_hits(&self, points: &[DVec2], hits: &mut [Option<Hit>]) {
+        self.cast_path(points, hits, self.flat.len() >= PREFETCH_FROM);
+    }
+
+    fn cast_path(&self, points: &[DVec2], hits: &mut [Option<Hit>], ask_ahead: bool) {
+        if !ask_ahead {
+            points.iter().zip(hits).for_each(|(q, hit)| *hit = self.first_hit(*q));
+            return;
+        }
         let g = &self.grid;
         let cell = |q: DVec2| g.contains(q).then(|| g.index(g.axis(q.x, g.origin.x, g.nx), g.axis(q.y, g.origin.y, g.ny)));
+        // The cells of the next 16 points, each worked out once, as it comes into view.
+        let mut ahead = [None; 16];
+        for (i, slot) in ahead.iter_mut().enumerate() {
+            *slot = points.get(i).and_then(|q| cell(*q));
+        }
         for (i, (q, hit)) in points.iter().zip(hits).enumerate() {
-            if let Some(c) = points.get(i + 16).and_then(|a| cell(*a)) {
+            let coming = points.get(i + 16).and_then(|q| cell(*q));
+            if let Some(c) = coming {
                 prefetch(&g.starts[c]);
             }
-            if let Some(c) = points.get(i + 8).and_then(|a| cell(*a)) {
+            ahead[i % 16] = coming;
+            if let Some(c) = ahead[(i + 8) % 16] {
                 prefetch(&g.ids[(g.starts[c] as usize).min(g.ids.len() - 1)]);
             }
-            if let Some(c) = points.get(i + 4).and_then(|a| cell(*a)) {
+            if let Some(c) = ahead[(i + 4) % 16] {
                 for &id in g.ids[g.starts[c] as usize..g.starts[c + 1] as usize].iter().take(3) {
                     prefetch(&self.flat[id as usize]);
                 }
@@ -285,7 +306,7 @@ impl Grid {
         let cell = (extent.x * extent.y / triangles.max(1) as f64).sqrt().max(extent.max_element() / 8192.0);
         let tiles = |length: f64| ((length / cell).ceil() as usize).clamp(1, 8192).div_ceil(TILE) * TILE;
         let (nx, ny) = (tiles(extent.x), tiles(extent.y));
-        Grid { highest: Vec::new(), origin: lo, far: hi, cell, nx, ny, starts: Vec::new(), ids: Vec::new() }
+        Grid { highest: Vec::new(), origin: lo, far: hi, cell, per_cell: 1.0 / cell, nx, ny, starts: Vec::new(), ids: Vec::new() }
     }
 
     /// Files every record in each cell its box touches, least deep first.
@@ -382,8 +403,9 @@ impl Grid {
     /// inside a triangle's box always falls in a cell the triangle was filed in.
     /// The cast truncates and saturates (below the origin, and NaN, give 0): the floor of every
     /// value that matters, without `floor`'s libm call on baseline x86-64.
+    /// A multiplication, not a division: as monotone, and several times quicker.
     fn axis(&self, value: f64, origin: f64, n: usize) -> usize {
-        (((value - origin) / self.cell) as usize).min(n - 1)
+        (((value - origin) * self.per_cell) as usize).min(n - 1)
     }
 
     fn span(&self, lo: DVec2, hi: DVec2) -> (std::ops::RangeInclusive<usize>, std::ops::RangeInclusive<usize>) {
@@ -516,10 +538,12 @@ mod tests {
         let index = PlanarIndex::build(&mesh, down());
         // A path in and out of the grid, longer than the look-ahead.
         let path: Vec<DVec2> = (0..200).map(|i| DVec2::new(-2.0 + 0.1 * i as f64, 8.0 + (i as f64 * 0.3).sin() * 9.0)).collect();
-        let mut hits = vec![None; path.len()];
-        index.first_hits(&path, &mut hits);
-        assert!(hits.iter().any(Option::is_none) && hits.iter().any(Option::is_some));
-        assert!(path.iter().zip(&hits).all(|(q, hit)| index.first_hit(*q) == *hit));
+        for ask_ahead in [false, true] {
+            let mut hits = vec![None; path.len()];
+            index.cast_path(&path, &mut hits, ask_ahead);
+            assert!(hits.iter().any(Option::is_none) && hits.iter().any(Option::is_some));
+            assert!(path.iter().zip(&hits).all(|(q, hit)| index.first_hit(*q) == *hit), "{ask_ahead}");
+        }
     }
 
     #[test]
