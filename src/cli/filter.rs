@@ -71,39 +71,34 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         let pending = PendingFile::create(target).ok()?; // a target that cannot be made is reported below
         Some((pending, input))
     });
-    let mut job;
-    match file_to_file {
+    let (mut job, copied) = match file_to_file {
         Some((mut pending, input)) => {
             let stop = AtomicBool::new(false);
             let out = pending.file().try_clone().ok();
-            let prepared = std::thread::scope(|scope| {
+            let (job, ahead) = std::thread::scope(|scope| {
                 let copying = out.map(|out| scope.spawn(|| copy_ahead::copy_layers(input, out, &stop)));
                 let prepared = prepare(args, args.on_collision);
                 stop.store(prepared.is_err(), Ordering::Relaxed);
                 let ahead = copying.and_then(|c| c.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
                 prepared.map(|job| (job, ahead))
-            });
-            let ahead;
-            (job, ahead) = prepared?;
-            let combined = job.combined.as_ref().expect("patterns were given");
-            Timings::time(&mut job.report.timings.write_s, || -> Result<(), Error> {
-                let mut source = File::open(input).map_err(|source| Error::Io { path: display(Some(input)), source })?;
-                if !source.metadata().is_ok_and(|m| m.len() == job.file.len() as u64) {
-                    return Err(pending.error(std::io::Error::other("the G-code changed while it was read")));
-                }
-                copy_ahead::write_combined(pending.file(), &mut source, combined, job.file.len(), ahead)
-                    .map_err(|e| pending.error(e))?;
-                pending.persist()
             })?;
+            (job, Some((pending, input, ahead)))
         }
-        None => {
-            job = prepare(args, args.on_collision)?;
-            let combined = job.combined.as_ref().expect("patterns were given");
-            Timings::time(&mut job.report.timings.write_s, || {
-                write_output(target, |w| combined.write_to(&job.file, w))
-            })?;
+        None => (prepare(args, args.on_collision)?, None),
+    };
+    let combined = job.combined.as_ref().expect("patterns were given");
+    Timings::time(&mut job.report.timings.write_s, || match copied {
+        Some((mut pending, input, ahead)) => {
+            let mut source = File::open(input).map_err(|source| Error::Io { path: display(Some(input)), source })?;
+            if !source.metadata().is_ok_and(|m| m.len() == job.file.len() as u64) {
+                return Err(pending.error(std::io::Error::other("the G-code changed while it was read")));
+            }
+            copy_ahead::write_combined(pending.file(), &mut source, combined, job.file.len(), ahead)
+                .map_err(|e| pending.error(e))?;
+            pending.persist()
         }
-    }
+        None => write_output(target, |w| combined.write_to(&job.file, w)),
+    })?;
     let t = &mut job.report.timings;
     t.total_s = started.elapsed().as_secs_f64();
     if args.verbose {
