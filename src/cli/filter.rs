@@ -242,12 +242,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         let (found, stats) = Timings::time(&mut t.head_s, || {
             head::check(&runs, &index, &mesh, &frame, &args.head, max_slope, layer_height)
         });
-        slope = Some(match slope {
-            None => stats,
-            Some(s) => {
-                SlopeStats { max_deg: s.max_deg.max(stats.max_deg), over_limit: s.over_limit + stats.over_limit, ..s }
-            }
-        });
+        slope = Some(slope.map_or(stats, |s: SlopeStats| s.and(stats)));
         problem_count += found.len();
         problems.extend(found.iter().take(MAX_LISTED.saturating_sub(problems.len())).map(|p| CollisionReport {
             position: (p.tip + offset).to_array(),

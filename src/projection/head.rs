@@ -216,6 +216,14 @@ mod tests {
     use super::*;
 
     #[test]
+    fn slopes_of_two_sources_average_over_all_their_points() {
+        let stats = |mean_deg, points, over_limit| SlopeStats { max_deg: mean_deg, mean_deg, over_limit, limit_deg: 45.0, points };
+        let both = stats(10.0, 2, 0).and(stats(30.0, 6, 1));
+        assert_eq!((both.mean_deg, both.max_deg, both.over_limit, both.points), (25.0, 30.0, 1, 8));
+        assert_eq!(stats(0.0, 0, 0).and(stats(0.0, 0, 0)).mean_deg, 0.0);
+    }
+
+    #[test]
     fn the_pattern_printed_before_counts_as_an_obstacle() {
         use crate::projection::Layer;
         let frame = Frame::new(DVec3::NEG_Z).unwrap();
@@ -338,7 +346,7 @@ pub fn check(
             (slope, problem)
         })
         .collect();
-    let mut stats = SlopeStats { max_deg: 0.0, mean_deg: 0.0, over_limit: 0, limit_deg: max_slope_deg };
+    let mut stats = SlopeStats { max_deg: 0.0, mean_deg: 0.0, over_limit: 0, limit_deg: max_slope_deg, points: checked.len() };
     for (slope, problem) in &checked {
         stats.max_deg = stats.max_deg.max(*slope);
         stats.mean_deg += slope;
@@ -382,6 +390,26 @@ pub struct SlopeStats {
     /// Points on surfaces steeper than the limit.
     pub over_limit: usize,
     pub limit_deg: f64,
+    /// Points measured.
+    pub points: usize,
+}
+
+impl SlopeStats {
+    /// The figures of both sets of points together (the sources of a rotated or alternating plan).
+    pub fn and(self, other: SlopeStats) -> SlopeStats {
+        let points = self.points + other.points;
+        let mean_deg = match points {
+            0 => 0.0,
+            n => (self.mean_deg * self.points as f64 + other.mean_deg * other.points as f64) / n as f64,
+        };
+        SlopeStats {
+            max_deg: self.max_deg.max(other.max_deg),
+            mean_deg,
+            over_limit: self.over_limit + other.over_limit,
+            limit_deg: self.limit_deg,
+            points,
+        }
+    }
 }
 
 /// The runs without the points that have problems, split where those were (as at a miss).
