@@ -74,6 +74,17 @@ struct Grid {
 
 const TILE: usize = 8;
 
+thread_local! {
+    /// Each thread's work lists for `triangles_above`, kept from call to call: allocating them for
+    /// every point had the two cores queueing on the allocator's lock (the head checks of 16k
+    /// points took 0.065 s on two threads against 0.047 s on one). Taken out while in use, so a
+    /// nested call would only allocate its own.
+    static ABOVE: std::cell::Cell<AboveLists> = const { std::cell::Cell::new((Vec::new(), Vec::new())) };
+}
+
+/// The pyramid nodes still to look at (level, x, y), and the triangles found.
+type AboveLists = (Vec<(usize, usize, usize)>, Vec<u32>);
+
 /// Where asking memory ahead starts to pay (measured on this project's machine: even at 500k).
 const PREFETCH_FROM: usize = 500_000;
 
@@ -237,10 +248,10 @@ impl PlanarIndex {
         visit: impl FnMut(u32),
     ) {
         let g = &self.grid;
-        let top = g.highest.len() - 1;
-        let mut stack = vec![(top, 0usize, 0usize)];
-        // A triangle is filed in every cell its box touches: each is visited once.
-        let mut found: Vec<u32> = Vec::new();
+        let (mut stack, mut found) = ABOVE.take();
+        stack.clear();
+        found.clear();
+        stack.push((g.highest.len() - 1, 0, 0));
         while let Some((level, x, y)) = stack.pop() {
             let l = &g.highest[level];
             let min_depth = f64::from(l.min_depth[y * l.nx + x]);
@@ -265,9 +276,11 @@ impl PlanarIndex {
                 }
             }
         }
+        // A triangle is filed in every cell its box touches: each is visited once.
         found.sort_unstable();
         found.dedup();
-        found.into_iter().for_each(visit);
+        found.iter().copied().for_each(visit);
+        ABOVE.set((stack, found));
     }
 
     /// The distance from `p` to the nearest facet, if one lies within `radius`.
