@@ -65,6 +65,14 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
             hits.clear();
             hits.resize(batch.len(), None);
             hits.par_chunks_mut(4096).zip(batch.par_chunks(4096)).for_each(|(hits, points)| index.first_hits(points, hits));
+            // Most batches lie within one path and all hit: their hits join the run on every
+            // core at once (the copy and the fresh run's page faults were half a point's time).
+            if path_ends.iter().all(|&end| end == batch.len()) && hits.iter().all(Option::is_some) {
+                run.par_extend(hits.par_drain(..).map(|hit| hit.expect("all hit")));
+                if !path_ends.is_empty() {
+                    close_run(&mut projection.runs, run);
+                }
+            }
             let mut ends = path_ends.iter().peekable();
             for (i, hit) in hits.drain(..).enumerate() {
                 match hit {
