@@ -56,9 +56,8 @@ pub fn write_combined(
     for piece in combined.pieces(len) {
         match piece {
             Piece::Mandrel(range) => {
-                let in_place = ahead
-                    .clone()
-                    .filter(|a| at == range.start as u64 && a.start >= range.start && a.end <= range.end);
+                let in_place =
+                    ahead.clone().filter(|a| at == range.start as u64 && a.start >= range.start && a.end <= range.end);
                 let parts = match in_place {
                     Some(a) => [range.start..a.start, a.end..range.end],
                     None => [range.clone(), range.end..range.end],

@@ -3,8 +3,8 @@
 use super::args::FilterArgs;
 use super::args::{OnCollision, StackMode};
 use super::cast::Caster;
-use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
 use super::copy_ahead;
+use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
 use super::output::{PendingFile, write_output};
 use super::preview::{self, Scene};
 use super::report::{CollisionReport, GapReport, MandrelReport, Report, Timings};
@@ -21,8 +21,8 @@ use crate::projection::head::{self, SlopeStats};
 use crate::projection::{Course, Layer, LayerPlan, MAX_POINTS, Stacking, pieces, stack_layers};
 use glam::{DVec2, DVec3};
 use std::fs::File;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Collisions listed in the report; the count covers them all.

@@ -183,23 +183,22 @@ impl PlanarIndex {
             return;
         }
         let g = &self.grid;
-        let cell = |q: DVec2| g.contains(q).then(|| g.index(g.axis(q.x, g.origin.x, g.nx), g.axis(q.y, g.origin.y, g.ny)));
         // The cells of the next 16 points, each worked out once, as it comes into view.
         let mut ahead = [None; 16];
         for (i, slot) in ahead.iter_mut().enumerate() {
-            *slot = points.get(i).and_then(|q| cell(*q));
+            *slot = points.get(i).and_then(|q| g.cell_number_at(*q));
         }
         for (i, (q, hit)) in points.iter().zip(hits).enumerate() {
-            let coming = points.get(i + 16).and_then(|q| cell(*q));
+            let coming = points.get(i + 16).and_then(|q| g.cell_number_at(*q));
             if let Some(c) = coming {
                 prefetch(&g.starts[c]);
             }
             ahead[i % 16] = coming;
-            if let Some(c) = ahead[(i + 8) % 16] {
-                prefetch(&g.ids[(g.starts[c] as usize).min(g.ids.len() - 1)]);
+            if let Some(first) = ahead[(i + 8) % 16].and_then(|c| g.ids.get(g.starts[c] as usize)) {
+                prefetch(first);
             }
             if let Some(c) = ahead[(i + 4) % 16] {
-                for &id in g.ids[g.starts[c] as usize..g.starts[c + 1] as usize].iter().take(3) {
+                for &id in g.list(c).iter().take(3) {
                     prefetch(&self.flat[id as usize]);
                 }
             }
@@ -319,7 +318,17 @@ impl Grid {
         let cell = (extent.x * extent.y / triangles.max(1) as f64).sqrt().max(extent.max_element() / 8192.0);
         let tiles = |length: f64| ((length / cell).ceil() as usize).clamp(1, 8192).div_ceil(TILE) * TILE;
         let (nx, ny) = (tiles(extent.x), tiles(extent.y));
-        Grid { highest: Vec::new(), origin: lo, far: hi, cell, per_cell: 1.0 / cell, nx, ny, starts: Vec::new(), ids: Vec::new() }
+        Grid {
+            highest: Vec::new(),
+            origin: lo,
+            far: hi,
+            cell,
+            per_cell: 1.0 / cell,
+            nx,
+            ny,
+            starts: Vec::new(),
+            ids: Vec::new(),
+        }
     }
 
     /// Files every record in each cell its box touches, least deep first.
@@ -432,16 +441,24 @@ impl Grid {
     }
 
     fn cell(&self, cx: usize, cy: usize) -> &[u32] {
-        let c = self.index(cx, cy);
+        self.list(self.index(cx, cy))
+    }
+
+    /// The triangles filed in cell number `c`.
+    fn list(&self, c: usize) -> &[u32] {
         &self.ids[self.starts[c] as usize..self.starts[c + 1] as usize]
     }
 
-    fn cell_at(&self, q: DVec2) -> Option<&[u32]> {
-        if !self.contains(q) {
-            return None;
-        }
-        Some(self.cell(self.axis(q.x, self.origin.x, self.nx), self.axis(q.y, self.origin.y, self.ny)))
+    /// The number of the cell holding plane point `q`, if the grid does.
+    fn cell_number_at(&self, q: DVec2) -> Option<usize> {
+        self.contains(q)
+            .then(|| self.index(self.axis(q.x, self.origin.x, self.nx), self.axis(q.y, self.origin.y, self.ny)))
     }
+
+    fn cell_at(&self, q: DVec2) -> Option<&[u32]> {
+        self.cell_number_at(q).map(|c| self.list(c))
+    }
+
     /// Every id filed in the cells that the box `lo..hi` touches (an id may repeat).
     fn cells_in(&self, lo: DVec2, hi: DVec2) -> impl Iterator<Item = &u32> {
         let (x, y) = self.span(lo, hi);
@@ -550,7 +567,8 @@ mod tests {
         let mesh = grid(16, |x, y| (x * 0.4).sin() + 0.1 * y);
         let index = PlanarIndex::build(&mesh, down());
         // A path in and out of the grid, longer than the look-ahead.
-        let path: Vec<DVec2> = (0..200).map(|i| DVec2::new(-2.0 + 0.1 * i as f64, 8.0 + (i as f64 * 0.3).sin() * 9.0)).collect();
+        let path: Vec<DVec2> =
+            (0..200).map(|i| DVec2::new(-2.0 + 0.1 * i as f64, 8.0 + (i as f64 * 0.3).sin() * 9.0)).collect();
         for ask_ahead in [false, true] {
             let mut hits = vec![None; path.len()];
             index.cast_path(&path, &mut hits, ask_ahead);
@@ -617,4 +635,3 @@ mod tests {
         }
     }
 }
-

@@ -217,7 +217,13 @@ mod tests {
 
     #[test]
     fn slopes_of_two_sources_average_over_all_their_points() {
-        let stats = |mean_deg, points, over_limit| SlopeStats { max_deg: mean_deg, mean_deg, over_limit, limit_deg: 45.0, points };
+        let stats = |mean_deg, points, over_limit| SlopeStats {
+            max_deg: mean_deg,
+            mean_deg,
+            over_limit,
+            limit_deg: 45.0,
+            points,
+        };
         let both = stats(10.0, 2, 0).and(stats(30.0, 6, 1));
         assert_eq!((both.mean_deg, both.max_deg, both.over_limit, both.points), (25.0, 30.0, 1, 8));
         assert_eq!(stats(0.0, 0, 0).and(stats(0.0, 0, 0)).mean_deg, 0.0);
@@ -346,7 +352,8 @@ pub fn check(
             (slope, problem)
         })
         .collect();
-    let mut stats = SlopeStats { max_deg: 0.0, mean_deg: 0.0, over_limit: 0, limit_deg: max_slope_deg, points: checked.len() };
+    let mut stats =
+        SlopeStats { max_deg: 0.0, mean_deg: 0.0, over_limit: 0, limit_deg: max_slope_deg, points: checked.len() };
     for (slope, problem) in &checked {
         stats.max_deg = stats.max_deg.max(*slope);
         stats.mean_deg += slope;

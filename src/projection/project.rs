@@ -60,35 +60,37 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     let mut run: Vec<Hit> = Vec::new();
     // The hits' buffer is kept from batch to batch: fresh memory each time costs page faults.
     let mut hits: Vec<Option<Hit>> = Vec::with_capacity(BATCH);
-    let mut flush =
-        |batch: &mut Vec<DVec2>, path_ends: &mut Vec<usize>, projection: &mut Projection, run: &mut Vec<Hit>| {
-            hits.clear();
-            hits.resize(batch.len(), None);
-            hits.par_chunks_mut(4096).zip(batch.par_chunks(4096)).for_each(|(hits, points)| index.first_hits(points, hits));
-            // Most batches lie within one path and all hit: their hits join the run on every
-            // core at once (the copy and the fresh run's page faults were half a point's time).
-            if path_ends.iter().all(|&end| end == batch.len()) && hits.iter().all(Option::is_some) {
-                run.par_extend(hits.par_drain(..).map(|hit| hit.expect("all hit")));
-                if !path_ends.is_empty() {
+    let mut flush = |batch: &mut Vec<DVec2>,
+                     path_ends: &mut Vec<usize>,
+                     projection: &mut Projection,
+                     run: &mut Vec<Hit>| {
+        hits.clear();
+        hits.resize(batch.len(), None);
+        hits.par_chunks_mut(4096).zip(batch.par_chunks(4096)).for_each(|(hits, points)| index.first_hits(points, hits));
+        // Most batches lie within one path and all hit: their hits join the run on every
+        // core at once (the copy and the fresh run's page faults were half a point's time).
+        if path_ends.iter().all(|&end| end == batch.len()) && hits.iter().all(Option::is_some) {
+            run.par_extend(hits.par_drain(..).map(|hit| hit.expect("all hit")));
+            if !path_ends.is_empty() {
+                close_run(&mut projection.runs, run);
+            }
+        }
+        let mut ends = path_ends.iter().peekable();
+        for (i, hit) in hits.drain(..).enumerate() {
+            match hit {
+                Some(hit) => run.push(hit),
+                None => {
+                    projection.missed += 1;
                     close_run(&mut projection.runs, run);
                 }
             }
-            let mut ends = path_ends.iter().peekable();
-            for (i, hit) in hits.drain(..).enumerate() {
-                match hit {
-                    Some(hit) => run.push(hit),
-                    None => {
-                        projection.missed += 1;
-                        close_run(&mut projection.runs, run);
-                    }
-                }
-                while ends.next_if(|&&end| end == i + 1).is_some() {
-                    close_run(&mut projection.runs, run);
-                }
+            while ends.next_if(|&&end| end == i + 1).is_some() {
+                close_run(&mut projection.runs, run);
             }
-            batch.clear();
-            path_ends.clear();
-        };
+        }
+        batch.clear();
+        path_ends.clear();
+    };
     for (path, &length) in paths.iter().zip(&lengths) {
         // A run holds at most its path's points: growing it by doubling would copy it over and over.
         run.reserve(length as usize);
