@@ -112,26 +112,12 @@ impl PlanarIndex {
         let mut grid = Grid::frame(lo, hi, triangles.len());
         // Records go in the order of the cells holding their box's low corner (a counting sort):
         // the records a cell lists are then near each other, and near the next cell's.
-        let home: Vec<u32> = triangles
+        let home: Vec<usize> = triangles
             .par_iter()
-            .map(|t| {
-                let (lo, _) = plane_box(&t.corners().map(|p| frame.to_plane(p)));
-                grid.index(grid.axis(lo.x, grid.origin.x, grid.nx), grid.axis(lo.y, grid.origin.y, grid.ny)) as u32
-            })
+            .map(|t| grid.cell_number(plane_box(&t.corners().map(|p| frame.to_plane(p))).0))
             .collect();
-        let mut next = vec![0u32; grid.nx * grid.ny + 1];
-        for &c in &home {
-            next[c as usize + 1] += 1;
-        }
-        for c in 1..next.len() {
-            next[c] += next[c - 1];
-        }
-        let mut order = vec![0u32; triangles.len()];
-        for (triangle, &c) in home.iter().enumerate() {
-            order[next[c as usize] as usize] = triangle as u32;
-            next[c as usize] += 1;
-        }
-        drop((home, next));
+        let (_, order) = bucket_sort(grid.nx * grid.ny, home.len(), |t| std::iter::once(home[t]));
+        drop(home);
         let flat: Vec<Flat> = order.par_iter().map(|&t| Flat::new(&triangles[t as usize], t, frame)).collect();
         drop(order);
         grid.file(&flat);
@@ -334,30 +320,11 @@ impl Grid {
     /// Files every record in each cell its box touches, least deep first.
     fn file(&mut self, flat: &[Flat]) {
         let cells = self.nx * self.ny;
-        let mut counts = vec![0u32; cells + 1];
-        for f in flat {
-            let (x, y) = self.span(f.lo.as_dvec2(), f.hi.as_dvec2());
-            for cy in y {
-                for cx in x.clone() {
-                    counts[self.index(cx, cy) + 1] += 1;
-                }
-            }
-        }
-        for c in 1..counts.len() {
-            counts[c] += counts[c - 1];
-        }
-        let mut fill = counts.clone();
-        let mut ids = vec![0u32; *counts.last().unwrap() as usize];
-        for (id, f) in flat.iter().enumerate() {
-            let (x, y) = self.span(f.lo.as_dvec2(), f.hi.as_dvec2());
-            for cy in y {
-                for cx in x.clone() {
-                    let c = self.index(cx, cy);
-                    ids[fill[c] as usize] = id as u32;
-                    fill[c] += 1;
-                }
-            }
-        }
+        let grid = &*self;
+        let (counts, mut ids) = bucket_sort(cells, flat.len(), |id| {
+            let (x, y) = grid.span(flat[id].lo.as_dvec2(), flat[id].hi.as_dvec2());
+            y.flat_map(move |cy| x.clone().map(move |cx| grid.index(cx, cy)))
+        });
         // Cells sort on both cores, a group of cells at a time (a slice for each cell would take
         // 16 bytes a cell: on 10M triangles, 160 MB at the peak).
         const GROUP: usize = 4096;
@@ -451,8 +418,12 @@ impl Grid {
 
     /// The number of the cell holding plane point `q`, if the grid does.
     fn cell_number_at(&self, q: DVec2) -> Option<usize> {
-        self.contains(q)
-            .then(|| self.index(self.axis(q.x, self.origin.x, self.nx), self.axis(q.y, self.origin.y, self.ny)))
+        self.contains(q).then(|| self.cell_number(q))
+    }
+
+    /// The number of the cell nearest plane point `q` (the one holding it, if any).
+    fn cell_number(&self, q: DVec2) -> usize {
+        self.index(self.axis(q.x, self.origin.x, self.nx), self.axis(q.y, self.origin.y, self.ny))
     }
 
     fn cell_at(&self, q: DVec2) -> Option<&[u32]> {
@@ -464,6 +435,33 @@ impl Grid {
         let (x, y) = self.span(lo, hi);
         y.flat_map(move |cy| x.clone().flat_map(move |cx| self.cell(cx, cy)))
     }
+}
+
+/// A counting sort of `items` into `buckets`: item i goes, in item order, into each bucket that
+/// `buckets_of(i)` names. Returns where each bucket starts (and, last, the end) and the items.
+fn bucket_sort<B: Iterator<Item = usize>>(
+    buckets: usize,
+    items: usize,
+    buckets_of: impl Fn(usize) -> B,
+) -> (Vec<u32>, Vec<u32>) {
+    let mut starts = vec![0u32; buckets + 1];
+    for i in 0..items {
+        for b in buckets_of(i) {
+            starts[b + 1] += 1;
+        }
+    }
+    for b in 1..starts.len() {
+        starts[b] += starts[b - 1];
+    }
+    let mut fill = starts.clone();
+    let mut sorted = vec![0u32; starts[buckets] as usize];
+    for i in 0..items {
+        for b in buckets_of(i) {
+            sorted[fill[b] as usize] = i as u32;
+            fill[b] += 1;
+        }
+    }
+    (starts, sorted)
 }
 
 /// The nearest f32 no greater than `v`.
