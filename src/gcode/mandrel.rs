@@ -572,7 +572,7 @@ impl<'f> Reader<'f> {
                 if step.is_retraction() {
                     let length = -step.extruded;
                     self.retraction = Some(Retraction { length, feed: state.feed, firmware: false });
-                } else if step.extruded > 0.0 && step.xy_given && self.outer_wall && self.last_layer.is_some() {
+                } else if step.lays_bead() && self.outer_wall && self.last_layer.is_some() {
                     step.segments().for_each(|segment| self.outer_walls.push(segment));
                 }
                 if self.want_first_z && step.z_given {

@@ -36,7 +36,7 @@ pub fn read(path: &str, bytes: &[u8], layer: Layer) -> Result<Vec<Vec<DVec3>>, P
         }
         let action = state.execute(line.code());
         let extruding = match action {
-            Action::Move(m) if m.extruded > 0.0 && m.xy_given && m.from.z == m.to.z => Some(m),
+            Action::Move(m) if m.lays_bead() && m.from.z == m.to.z => Some(m),
             _ => None,
         };
         match extruding.filter(|_| in_layers && !skipping) {
