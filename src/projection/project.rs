@@ -74,18 +74,19 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
             if !path_ends.is_empty() {
                 close_run(&mut projection.runs, run);
             }
-        }
-        let mut ends = path_ends.iter().peekable();
-        for (i, hit) in hits.drain(..).enumerate() {
-            match hit {
-                Some(hit) => run.push(hit),
-                None => {
-                    projection.missed += 1;
+        } else {
+            let mut ends = path_ends.iter().peekable();
+            for (i, hit) in hits.drain(..).enumerate() {
+                match hit {
+                    Some(hit) => run.push(hit),
+                    None => {
+                        projection.missed += 1;
+                        close_run(&mut projection.runs, run);
+                    }
+                }
+                while ends.next_if(|&&end| end == i + 1).is_some() {
                     close_run(&mut projection.runs, run);
                 }
-            }
-            while ends.next_if(|&&end| end == i + 1).is_some() {
-                close_run(&mut projection.runs, run);
             }
         }
         batch.clear();
