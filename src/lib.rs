@@ -12,6 +12,7 @@ pub mod error;
 pub mod gcode;
 pub mod mesh;
 pub mod pattern;
+mod prefetch;
 pub mod projection;
 
 pub use error::Error;

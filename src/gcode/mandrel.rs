@@ -5,6 +5,7 @@
 
 use super::cura_settings;
 use super::machine::{Action, MachineState};
+use super::plain_run::plain_run_len;
 use super::scan::{self, Line};
 use super::walls::OuterWalls;
 use glam::DVec3;
@@ -219,6 +220,11 @@ impl Mandrel {
         let mut reader = Reader { full_from, ..Reader::default() };
         let mut at = scan::text_start(file);
         while at < file.len() {
+            crate::prefetch::stream(file, at);
+            if let Some(next) = reader.skim_run_at(file, at) {
+                at = next;
+                continue;
+            }
             at = match reader.skim_line_at(file, at) {
                 Some(next) => next,
                 None => {
@@ -277,7 +283,7 @@ struct Deferred<'f> {
 /// its words' text, and where it ends in `text` (at a line ending or the end of `text`). `None`
 /// for anything to run in full. Reading up to the line ending lets the reader skim a move
 /// straight from the file, before it has looked for the line's end or a comment.
-fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
+pub(super) fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
     let ends_word = |c: &u8| matches!(c, b' ' | b'\t' | b'\r' | b'\n');
     let rapid = match text {
         [b'G', b'0', rest @ ..] if rest.first().is_none_or(ends_word) => true,
@@ -318,10 +324,10 @@ fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
 
 /// A plain move's reading: whether it is a rapid, the text of its X, Y, Z, E and F numbers, and
 /// where it ends in the text it was read from.
-struct PlainMove<'a> {
+pub(super) struct PlainMove<'a> {
     rapid: bool,
     words: [Option<&'a [u8]>; 5],
-    end: usize,
+    pub(super) end: usize,
 }
 
 #[derive(Default)]
@@ -392,16 +398,7 @@ impl<'f> Reader<'f> {
     /// Skims the plain move that `text` starts with (at `start` in the file) when nothing needs its
     /// effect now, and tells where in `text` it ends; `None` when it must run in full.
     fn skim(&mut self, start: usize, text: &'f [u8]) -> Option<usize> {
-        let state = self.state.as_ref()?;
-        let must_run = start >= self.full_from
-            || self.outer_wall
-            || self.want_first_z
-            || self.last_layer.is_none()
-            || state.relative_xyz;
-        if must_run {
-            return None;
-        }
-        let relative_e = state.e_is_relative();
+        let relative_e = self.may_skim(start)?.e_is_relative();
         let PlainMove { rapid, words: [x, y, z, e, feed], end } = plain_move(text)?;
         match e {
             // Relative E adds up, so it is read now: the sum is the same in any order of moves.
@@ -422,9 +419,56 @@ impl<'f> Reader<'f> {
         Some(end)
     }
 
+    /// The machine's state, when nothing needs the effect of a plain move starting at `start` now.
+    fn may_skim(&self, start: usize) -> Option<&MachineState> {
+        let state = self.state.as_ref()?;
+        let must_run = start >= self.full_from
+            || self.outer_wall
+            || self.want_first_z
+            || self.last_layer.is_none()
+            || state.relative_xyz;
+        (!must_run).then_some(state)
+    }
+
+    /// Skims the run of plain moves that starts at `at` (see [`plain_run_len`]) at once, taking
+    /// each word's last value from the run's end backwards; returns where the run ends. Relative
+    /// E adds up over every line, so those files are skimmed a line at a time.
+    fn skim_run_at(&mut self, file: &'f [u8], at: usize) -> Option<usize> {
+        if self.may_skim(at)?.e_is_relative() {
+            return None;
+        }
+        let run = &file[at..at + plain_run_len(&file[at..self.full_from])];
+        if run.is_empty() {
+            return None;
+        }
+        let word_at = |i: usize| &run[i + 1..i + 1 + scan::number_len(&run[i + 1..])];
+        let last = |letter: u8| memchr::memrchr(letter, run).map(word_at);
+        // The travel speed is the last F of a G0: Fs of G1 lines are passed over a line at a time.
+        let mut travel_feed = None;
+        let mut before = run.len();
+        while let Some(f) = memchr::memrchr(b'F', &run[..before]) {
+            let line = memchr::memrchr(b'\n', &run[..f]).map_or(0, |i| i + 1);
+            if run[line + 1] == b'0' {
+                travel_feed = Some(word_at(f));
+                break;
+            }
+            before = line;
+        }
+        let d = &mut self.deferred;
+        d.x = last(b'X').or(d.x);
+        d.y = last(b'Y').or(d.y);
+        d.z = last(b'Z').or(d.z);
+        d.e = last(b'E').or(d.e);
+        d.feed = last(b'F').or(d.feed);
+        d.travel_feed = travel_feed.or(d.travel_feed);
+        d.pending = true;
+        self.fan_off_at = None;
+        Some(at + run.len())
+    }
+
     /// Skims the line at `at` if it is a plain move written plainly (no indent, number, comment or
-    /// checksum), straight from the file; returns where the next line starts. Most of a file's
-    /// lines take this path, which looks at each byte once.
+    /// checksum), straight from the file; returns where the next line starts. The lines no run
+    /// covers take this path: those of a `\r\n` or relative-E file, a line with a tab.
     fn skim_line_at(&mut self, file: &'f [u8], at: usize) -> Option<usize> {
         let text = &file[at..];
         let end = self.skim(at, text)?;

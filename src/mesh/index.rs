@@ -11,6 +11,7 @@
 //! BVH ray tracers with floating-point slab and edge tests get wrong on grid-aligned patterns.
 
 use super::{Frame, Mesh, Triangle};
+use crate::prefetch::prefetch;
 use glam::{DVec2, DVec3, Vec2};
 use rayon::prelude::*;
 use robust::{Coord, orient2d};
@@ -495,16 +496,6 @@ impl Flat {
             triangle,
             winding: if area == 0.0 { 0.0 } else { area.signum() as f32 },
         }
-    }
-}
-
-/// A hint to bring `value`'s cache line in; it never faults, and changes nothing but timing.
-#[inline]
-fn prefetch<T>(value: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch reads nothing and cannot fault; the address is a live reference's.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((value as *const T).cast());
     }
 }
 
