@@ -84,6 +84,29 @@ pub fn moves(text: &[u8], mut state: MachineState) -> impl Iterator<Item = Move>
     })
 }
 
+/// A command's words after its first, by letter: the first value of each.
+pub struct Values([f64; 26]);
+
+impl Default for Values {
+    fn default() -> Self {
+        Values([f64::NAN; 26])
+    }
+}
+
+impl Values {
+    /// Keeps `value` for `letter` (an upper-case ASCII letter) unless it has one already.
+    pub fn first(&mut self, letter: u8, value: f64) {
+        let slot = &mut self.0[(letter - b'A') as usize];
+        if slot.is_nan() {
+            *slot = value;
+        }
+    }
+
+    fn get(&self, letter: u8) -> Option<f64> {
+        Some(self.0[(letter - b'A') as usize]).filter(|v| !v.is_nan())
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Action {
     Move(Move),
@@ -119,14 +142,17 @@ impl MachineState {
         let mut words = scan::words(code);
         let Some((letter, number)) = words.next() else { return Action::Other };
         // The first value of each letter (a move has a handful), without allocating.
-        let mut values = [f64::NAN; 26];
+        let mut values = Values::default();
         for (letter, value) in words.filter(|(_, v)| v.is_finite()) {
-            let slot = &mut values[(letter - b'A') as usize];
-            if slot.is_nan() {
-                *slot = value;
-            }
+            values.first(letter, value);
         }
-        let get = |axis: u8| Some(values[(axis - b'A') as usize]).filter(|v| !v.is_nan());
+        self.perform(letter, number, &values)
+    }
+
+    /// Runs a command whose words are already read: what [`MachineState::execute`] does once it has
+    /// read them, and what a reader that read them its own way does.
+    pub fn perform(&mut self, letter: u8, number: f64, values: &Values) -> Action {
+        let get = |axis: u8| values.get(axis);
         match (letter, number as i64) {
             (b'G', 0..=3) if number.fract() == 0.0 => {
                 let before = *self;

@@ -4,7 +4,7 @@
 //! which header values to rewrite) and the machine's state at the insertion point.
 
 use super::cura_settings;
-use super::machine::{Action, MachineState};
+use super::machine::{Action, MachineState, Values};
 use super::plain_run::plain_run_len;
 use super::scan::{self, Line};
 use super::walls::OuterWalls;
@@ -225,7 +225,9 @@ impl Mandrel {
                 at = next;
                 continue;
             }
-            at = match reader.skim_line_at(file, at) {
+            // The reference reads every line as text: words and all.
+            let quick = reader.skim_line_at(file, at).or_else(|| skim.then(|| reader.run_plain_line_at(file, at))?);
+            at = match quick {
                 Some(next) => next,
                 None => {
                     let line = scan::line_at(file, at);
@@ -291,6 +293,7 @@ pub(super) fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
         _ => return None,
     };
     let mut words: [Option<&[u8]>; 5] = [None; 5]; // X Y Z E F
+    let mut repeated = false;
     let mut at = 2;
     let end = loop {
         while at < text.len() && (text[at] == b' ' || text[at] == b'\t') {
@@ -314,20 +317,26 @@ pub(super) fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
             b'F' => 4,
             _ => return None,
         };
-        words[slot] = Some(&text[start..at]);
+        repeated |= words[slot].replace(&text[start..at]).is_some();
     };
     if words[0].is_none() && words[1].is_none() && words[2].is_none() {
         return None; // an E-only move may be a retraction
     }
-    Some(PlainMove { rapid, words, end })
+    Some(PlainMove { rapid, words, end, repeated })
 }
 
-/// A plain move's reading: whether it is a rapid, the text of its X, Y, Z, E and F numbers, and
-/// where it ends in the text it was read from.
+/// A plain move's reading: whether it is a rapid, the text of its X, Y, Z, E and F numbers (the
+/// last of each), where it ends in the text it was read from, and whether a word came twice.
 pub(super) struct PlainMove<'a> {
     rapid: bool,
     words: [Option<&'a [u8]>; 5],
     pub(super) end: usize,
+    repeated: bool,
+}
+
+/// Where the line whose text ends at `end` of `text` is followed by the next.
+fn past_ending(text: &[u8], end: usize) -> usize {
+    end + text[end..].iter().take(2).position(|c| *c == b'\n').map_or(0, |i| i + 1)
 }
 
 #[derive(Default)]
@@ -399,7 +408,7 @@ impl<'f> Reader<'f> {
     /// effect now, and tells where in `text` it ends; `None` when it must run in full.
     fn skim(&mut self, start: usize, text: &'f [u8]) -> Option<usize> {
         let relative_e = self.may_skim(start)?.e_is_relative();
-        let PlainMove { rapid, words: [x, y, z, e, feed], end } = plain_move(text)?;
+        let PlainMove { rapid, words: [x, y, z, e, feed], end, .. } = plain_move(text)?;
         match e {
             // Relative E adds up, so it is read now: the sum is the same in any order of moves.
             Some(e) if relative_e => self.state().e += scan::number(e)?,
@@ -473,7 +482,29 @@ impl<'f> Reader<'f> {
         let text = &file[at..];
         let end = self.skim(at, text)?;
         self.fan_off_at = None;
-        Some(at + end + text[end..].iter().take(2).position(|c| *c == b'\n').map_or(0, |i| i + 1))
+        Some(at + past_ending(text, end))
+    }
+
+    /// Runs the line at `at` in full, when it is a plain move written plainly, from the words that
+    /// `plain_move` found rather than reading them again: the outer walls' lines, which place the
+    /// mesh, take this path. A word written twice, or a number that does not read, is left to the
+    /// full reading (which keeps a word's first value, where skimming keeps its last).
+    fn run_plain_line_at(&mut self, file: &'f [u8], at: usize) -> Option<usize> {
+        let text = &file[at..];
+        let PlainMove { rapid, words, end, repeated } = plain_move(text)?;
+        if repeated {
+            return None;
+        }
+        let mut values = Values::default();
+        for (letter, word) in [b'X', b'Y', b'Z', b'E', b'F'].into_iter().zip(words) {
+            if let Some(value) = word.map(scan::number) {
+                values.first(letter, value.filter(|v| v.is_finite())?);
+            }
+        }
+        self.fan_off_at = None;
+        self.settle();
+        self.run(|state| state.perform(b'G', if rapid { 0.0 } else { 1.0 }, &values));
+        Some(at + past_ending(text, end))
     }
 
     fn state(&mut self) -> &mut MachineState {
@@ -610,8 +641,13 @@ impl<'f> Reader<'f> {
     }
 
     fn code(&mut self, code: &[u8]) {
+        self.run(|state| state.execute(code));
+    }
+
+    /// Runs one command on the machine and keeps what the mandrel's reading needs of it.
+    fn run(&mut self, command: impl FnOnce(&mut MachineState) -> Action) {
         let mut state = *self.state();
-        match state.execute(code) {
+        match command(&mut state) {
             Action::Move(step) => {
                 if step.is_retraction() {
                     let length = -step.extruded;
