@@ -169,12 +169,13 @@ impl MachineState {
                         self.travel_feed = f;
                     }
                 }
-                let extruded = match get(b'E') {
-                    Some(e) if before.e_is_relative() => e,
-                    Some(e) => e - before.e,
-                    None => 0.0,
+                // Absolute E is kept as written: adding the difference back would round it.
+                let (extruded, e) = match get(b'E') {
+                    Some(e) if before.e_is_relative() => (e, before.e + e),
+                    Some(e) => (e - before.e, e),
+                    None => (0.0, before.e),
                 };
-                self.e = before.e + extruded;
+                self.e = e;
                 let center = match (get(b'I'), get(b'J'), get(b'R')) {
                     (_, _, Some(r)) => Some(ArcCenter::Radius(r)),
                     (None, None, None) => None,

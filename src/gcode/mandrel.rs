@@ -423,19 +423,21 @@ impl<'f> Reader<'f> {
         if rapid {
             d.travel_feed = feed.or(d.travel_feed);
         }
-        // The retracted flag is left as it was: only the last layer's matters, and it is run in full.
         d.pending = true;
         Some(end)
     }
 
     /// The machine's state, when nothing needs the effect of a plain move starting at `start` now.
+    /// While retracted, moves run in full: the first to extrude ends the retraction, which only
+    /// comparing its E with the last says (slicers unretract first, so these are a travel or two).
     fn may_skim(&self, start: usize) -> Option<&MachineState> {
         let state = self.state.as_ref()?;
         let must_run = start >= self.full_from
             || self.outer_wall
             || self.want_first_z
             || self.last_layer.is_none()
-            || state.relative_xyz;
+            || state.relative_xyz
+            || state.retracted;
         (!must_run).then_some(state)
     }
 
@@ -777,6 +779,7 @@ impl Mandrel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     #[test]
     fn the_bed_comes_from_what_the_file_says() {
@@ -804,6 +807,46 @@ mod tests {
             assert!(b.y >= 10.0 - 1e-9, "counter-clockwise from (15, 10) passes above the centre");
         }
         assert_eq!(mandrel.outer_walls.sample.last().unwrap()[1], DVec3::new(5.0, 10.0, 0.2));
+    }
+
+    /// One line of a file as slicers write them: mostly plain moves, and now and then everything
+    /// that stops a run of them or changes what the next one means.
+    fn slicer_line() -> impl Strategy<Value = String> {
+        let number = || (-2000i32..20000).prop_map(|v| format!("{}", v as f64 / 100.0));
+        prop_oneof![
+            8 => (number(), number(), number()).prop_map(|(x, y, e)| format!("G1 X{x} Y{y} E{e}")),
+            2 => (number(), number()).prop_map(|(x, y)| format!("G0 X{x} Y{y}")),
+            2 => (1000u32..9000, number(), number()).prop_map(|(f, x, y)| format!("G0 F{f} X{x} Y{y}")),
+            2 => (600u32..3000, number(), number(), number()).prop_map(|(f, x, y, e)| format!("G1 F{f} X{x} Y{y} E{e}")),
+            1 => number().prop_map(|z| format!("G1 Z{z}")),
+            1 => (1000u32..3000, number()).prop_map(|(f, e)| format!("G1 F{f} E{e}")),
+            1 => prop::sample::select(vec![
+                ";TYPE:WALL-OUTER", ";TYPE:FILL", ";TYPE:WALL-INNER", "G92 E0", "M83", "M82", "M107", "G10", "G11",
+                "G1 X1 Y2 E3 ; with a comment", "G1\tX1 Y2", "", "G2 X10 Y10 I5 J0 E1",
+            ]).prop_map(String::from),
+        ]
+    }
+
+    proptest::proptest! {
+        #![proptest_config(ProptestConfig::with_cases(1000))]
+
+        /// Runs, single skimmed lines and lines run from their words agree with reading every
+        /// line in full, across run ends in every position of a 64-byte block.
+        #[test]
+        fn skimming_reads_generated_files_as_running_them_in_full_does(
+            layers in proptest::collection::vec(proptest::collection::vec(slicer_line(), 0..80), 1..6),
+            crlf: bool,
+        ) {
+            let eol = if crlf { "\r\n" } else { "\n" };
+            let mut file = format!(";FLAVOR:Marlin{eol};Layer height: 0.2{eol}G90{eol}M82{eol}");
+            for (n, lines) in layers.iter().enumerate() {
+                file.push_str(&format!(";LAYER:{n}{eol}G0 X1 Y1 Z{}{eol}", 0.2 * (n + 1) as f64));
+                lines.iter().for_each(|line| file.push_str(&format!("{line}{eol}")));
+                file.push_str(&format!(";TIME_ELAPSED:{n}{eol}"));
+            }
+            let (skimmed, full) = (Mandrel::read_skimming(file.as_bytes(), true), Mandrel::read_skimming(file.as_bytes(), false));
+            proptest::prop_assert!(skimmed == full, "{:?}\n{:?}", skimmed, full);
+        }
     }
 
     #[test]
