@@ -59,6 +59,9 @@ fn run_len(text: &[u8], classes: impl Fn(&[u8; 64]) -> Classes) -> usize {
         let back = |now: u64, then: u64, k: u32| (now << k) | (then >> (64 - k));
         let line_start = back(c.newline, before.newline, 1);
         let after_g = back(c.g, before.g, 1);
+        // A byte breaks its line when it is of no class a plain move has, or stands where its
+        // class may not: a line starts with G and has no other, then 0 or 1 and a space; a letter
+        // follows a space and is followed by a number; a number follows its letter.
         let mut bad = !(c.newline | c.blank | c.number | c.letter | c.g)
             | (line_start & !c.g)
             | (c.g & !line_start)
