@@ -25,7 +25,7 @@ pub struct GcodeWriter {
     seconds: f64,
 }
 
-/// Fixed decimals, and never `-0.000`.
+/// Fixed decimals, and never `-0.000`: std's exact formatting, the reference for [`push_fixed`].
 fn fixed(value: f64, decimals: usize) -> String {
     let text = format!("{value:.decimals$}");
     if text.starts_with('-') && text[1..].bytes().all(|b| b == b'0' || b == b'.') {
@@ -33,6 +33,34 @@ fn fixed(value: f64, decimals: usize) -> String {
     } else {
         text
     }
+}
+
+/// Appends what [`fixed`] gives, for up to 5 decimals, from integers: std's exact formatting took
+/// 600 ns a written move (four numbers), most of the writing. The digits are the value scaled and
+/// rounded to an integer. That is the exact value's rounding: below 2^52 every half is a double,
+/// and rounding the product to a double never carries it across one, only onto it; a product
+/// that lands on a half, and values too large for this, are left to std.
+fn push_fixed(out: &mut String, value: f64, decimals: usize) {
+    const SCALE: [f64; 6] = [1.0, 10.0, 100.0, 1e3, 1e4, 1e5];
+    const UNIT: [u64; 6] = [1, 10, 100, 1_000, 10_000, 100_000];
+    let scaled = value * SCALE[decimals];
+    if scaled.abs() < 1e15 {
+        let whole = scaled as i64; // toward zero
+        let fraction = (scaled - whole as f64).abs(); // exact at these magnitudes
+        if fraction != 0.5 {
+            let magnitude = whole.unsigned_abs() + u64::from(fraction > 0.5);
+            if magnitude > 0 && scaled < 0.0 {
+                out.push('-');
+            }
+            let unit = UNIT[decimals];
+            let _ = write!(out, "{}", magnitude / unit);
+            if decimals > 0 {
+                let _ = write!(out, ".{:0width$}", magnitude % unit, width = decimals);
+            }
+            return;
+        }
+    }
+    out.push_str(&fixed(value, decimals));
 }
 
 impl GcodeWriter {
@@ -51,7 +79,28 @@ impl GcodeWriter {
 
     pub fn line(&mut self, text: &str) {
         self.text.push_str(text);
+        self.end_line();
+    }
+
+    fn end_line(&mut self) {
         self.text.push_str(&self.eol);
+    }
+
+    /// ` F…` when the feed rate changes.
+    fn feed_word(&mut self, feed: f64) {
+        if feed != self.feed {
+            self.feed = feed;
+            self.text.push_str(" F");
+            push_fixed(&mut self.text, feed, 0);
+        }
+    }
+
+    /// ` E…` for pushing `delta` more, in the file's extrusion mode.
+    fn e_word(&mut self, delta: f64) {
+        self.e += delta;
+        let value = if self.setup.relative_e { delta } else { self.e };
+        self.text.push_str(" E");
+        push_fixed(&mut self.text, value, 5);
     }
 
     pub fn seconds(&self) -> f64 {
@@ -66,36 +115,24 @@ impl GcodeWriter {
         self.position
     }
 
-    fn feed_word(&mut self, feed: f64) -> String {
-        if feed == self.feed {
-            String::new()
-        } else {
-            self.feed = feed;
-            format!(" F{}", fixed(feed, 0))
-        }
-    }
-
-    fn e_word(&mut self, delta: f64) -> String {
-        self.e += delta;
-        let value = if self.setup.relative_e { delta } else { self.e };
-        format!(" E{}", fixed(value, 5))
-    }
-
     /// Moves to `to` as written (3 decimals), extruding `e_per_mm` for each mm of the written
     /// move, so that the file's E always agrees with the file's own geometry.
     fn go(&mut self, code: &str, to: DVec3, feed: f64, e_per_mm: Option<f64>) -> f64 {
         let to = (to * 1000.0).round() / 1000.0;
         let length = self.position.distance(to);
         let extrude = e_per_mm.map(|r| r * length);
-        let mut text = code.to_string();
-        text.push_str(&self.feed_word(feed));
-        let _ = write!(text, " X{} Y{} Z{}", fixed(to.x, 3), fixed(to.y, 3), fixed(to.z, 3));
-        if let Some(delta) = extrude {
-            text.push_str(&self.e_word(delta));
+        self.text.push_str(code);
+        self.feed_word(feed);
+        for (word, value) in [" X", " Y", " Z"].into_iter().zip(to.to_array()) {
+            self.text.push_str(word);
+            push_fixed(&mut self.text, value, 3);
         }
+        if let Some(delta) = extrude {
+            self.e_word(delta);
+        }
+        self.end_line();
         self.seconds += length / (feed / 60.0);
         self.position = to;
-        self.line(&text);
         length
     }
 
@@ -126,26 +163,27 @@ impl GcodeWriter {
             self.line(if retract { "G10" } else { "G11" });
             return;
         }
-        let delta = if retract { -length } else { length };
-        let mut text = "G1".to_string();
-        text.push_str(&self.feed_word(feed));
-        text.push_str(&self.e_word(delta));
+        self.text.push_str("G1");
+        self.feed_word(feed);
+        self.e_word(if retract { -length } else { length });
+        self.end_line();
         self.seconds += length / (feed / 60.0);
-        self.line(&text);
     }
 
     /// Declares the extruder's position as `e` (absolute mode) without moving it.
     pub fn set_e(&mut self, e: f64) {
         self.e = e;
-        let text = format!("G92 E{}", fixed(e, 5));
-        self.line(&text);
+        self.text.push_str("G92 E");
+        push_fixed(&mut self.text, e, 5);
+        self.end_line();
     }
 
     /// Restores the modal feed rate without moving.
     pub fn set_feed(&mut self, feed: f64) {
         if feed != self.feed {
-            let word = self.feed_word(feed);
-            self.line(&format!("G0{word}"));
+            self.text.push_str("G0");
+            self.feed_word(feed);
+            self.end_line();
         }
     }
 
@@ -157,6 +195,28 @@ impl GcodeWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use proptest::prelude::*;
+
+    fn pushed(value: f64, decimals: usize) -> String {
+        let mut out = String::new();
+        push_fixed(&mut out, value, decimals);
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+
+        /// The integer way writes what std's exact formatting writes: on any value, and on the
+        /// values nearest the halves where rounding turns (k + ½ units, a few ulps either side).
+        #[test]
+        fn fixed_decimals_from_integers_are_std_s(value in prop_oneof![any::<f64>(), -1e7f64..1e7, -2.0f64..2.0], k in -10_000_000i64..10_000_000, ulps in -3i64..=3, decimals in 0usize..=5) {
+            prop_assert_eq!(pushed(value, decimals), fixed(value, decimals));
+            let half = (k as f64 + 0.5) / [1.0, 10.0, 100.0, 1e3, 1e4, 1e5][decimals];
+            let near = f64::from_bits((half.to_bits() as i64 + ulps) as u64);
+            prop_assert_eq!(pushed(near, decimals), fixed(near, decimals), "{:e}", near);
+        }
+    }
 
     #[test]
     fn numbers_have_fixed_decimals_and_no_negative_zero() {
