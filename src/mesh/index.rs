@@ -106,17 +106,12 @@ fn coord(p: DVec2) -> Coord<f64> {
 impl PlanarIndex {
     pub fn build(mesh: &Mesh, frame: Frame) -> Self {
         let triangles = &mesh.triangles;
-        let (lo, hi) = triangles
-            .par_iter()
-            .map(|t| plane_box(&t.corners().map(|p| frame.to_plane(p))))
-            .reduce(|| (DVec2::INFINITY, DVec2::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+        let boxes = || triangles.par_iter().map(|t| plane_box(&t.corners().map(|p| frame.to_plane(p))));
+        let (lo, hi) = boxes().reduce(|| (DVec2::INFINITY, DVec2::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         let mut grid = Grid::frame(lo, hi, triangles.len());
         // Records go in the order of the cells holding their box's low corner (a counting sort):
         // the records a cell lists are then near each other, and near the next cell's.
-        let home: Vec<usize> = triangles
-            .par_iter()
-            .map(|t| grid.cell_number(plane_box(&t.corners().map(|p| frame.to_plane(p))).0))
-            .collect();
+        let home: Vec<usize> = boxes().map(|(lo, _)| grid.cell_number(lo)).collect();
         let (_, order) = bucket_sort(grid.nx * grid.ny, home.len(), |t| std::iter::once(home[t]));
         drop(home);
         let flat: Vec<Flat> = order.par_iter().map(|&t| Flat::new(&triangles[t as usize], t, frame)).collect();
