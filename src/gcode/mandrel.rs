@@ -281,6 +281,19 @@ struct Deferred<'f> {
     pending: bool,
 }
 
+impl<'f> Deferred<'f> {
+    /// Moves passed over: the words they give (X, Y, Z, E, F, and F of a G0) replace the earlier.
+    fn pass(&mut self, [x, y, z, e, feed]: [Option<&'f [u8]>; 5], travel_feed: Option<&'f [u8]>) {
+        self.x = x.or(self.x);
+        self.y = y.or(self.y);
+        self.z = z.or(self.z);
+        self.e = e.or(self.e);
+        self.feed = feed.or(self.feed);
+        self.travel_feed = travel_feed.or(self.travel_feed);
+        self.pending = true;
+    }
+}
+
 /// A plain absolute `G0`/`G1` move with X, Y or Z (the fast path's lines): whether it is a rapid,
 /// its words' text, and where it ends in `text` (at a line ending or the end of `text`). `None`
 /// for anything to run in full. Reading up to the line ending lets the reader skim a move
@@ -409,21 +422,11 @@ impl<'f> Reader<'f> {
     fn skim(&mut self, start: usize, text: &'f [u8]) -> Option<usize> {
         let relative_e = self.may_skim(start)?.e_is_relative();
         let PlainMove { rapid, words: [x, y, z, e, feed], end, .. } = plain_move(text)?;
-        match e {
-            // Relative E adds up, so it is read now: the sum is the same in any order of moves.
-            Some(e) if relative_e => self.state().e += scan::number(e)?,
-            Some(e) => self.deferred.e = Some(e),
-            None => {}
+        // Relative E adds up, so it is read now: the sum is the same in any order of moves.
+        if let Some(e) = e.filter(|_| relative_e) {
+            self.state().e += scan::number(e)?;
         }
-        let d = &mut self.deferred;
-        d.x = x.or(d.x);
-        d.y = y.or(d.y);
-        d.z = z.or(d.z);
-        d.feed = feed.or(d.feed);
-        if rapid {
-            d.travel_feed = feed.or(d.travel_feed);
-        }
-        d.pending = true;
+        self.deferred.pass([x, y, z, e.filter(|_| !relative_e), feed], feed.filter(|_| rapid));
         Some(end)
     }
 
@@ -465,14 +468,7 @@ impl<'f> Reader<'f> {
             }
             before = line;
         }
-        let d = &mut self.deferred;
-        d.x = last(b'X').or(d.x);
-        d.y = last(b'Y').or(d.y);
-        d.z = last(b'Z').or(d.z);
-        d.e = last(b'E').or(d.e);
-        d.feed = last(b'F').or(d.feed);
-        d.travel_feed = travel_feed.or(d.travel_feed);
-        d.pending = true;
+        self.deferred.pass([b'X', b'Y', b'Z', b'E', b'F'].map(last), travel_feed);
         self.fan_off_at = None;
         Some(at + run.len())
     }
