@@ -127,8 +127,13 @@ impl PlanarIndex {
 
     /// The first surface met by the ray through plane point `q`, or `None` where it misses.
     pub fn first_hit(&self, q: DVec2) -> Option<Hit> {
+        self.first_hit_in(self.grid.cell_at(q)?, q)
+    }
+
+    /// The first hit among the triangles of `list`, the cell holding `q`.
+    fn first_hit_in(&self, list: &[u32], q: DVec2) -> Option<Hit> {
         let mut best: Option<(f64, &Flat, DVec3)> = None;
-        for &id in self.grid.cell_at(q)? {
+        for &id in list {
             let flat = &self.flat[id as usize];
             if best.is_some_and(|(d, _, _)| f64::from(flat.min_depth) > d) {
                 break;
@@ -148,34 +153,43 @@ impl PlanarIndex {
         })
     }
 
-    /// `first_hit` for each of `points` in turn, into the slot of `hits` beside it. Memory is asked
+    /// `first_hit` for each of `points` in turn, into the slot of `hits` beside it; returns the
+    /// offsets of the points whose ray missed, whose slots are left as they were. Written in place
+    /// rather than as options, a projection's hits go straight into its runs. Memory is asked
     /// ahead for what the coming points' queries read, in three steps as each address becomes
     /// known (the cell's entry 16 points ahead, its list 8 ahead, its first records 4 ahead), so
     /// that on a mesh far bigger than the caches a path's points do not each wait for memory in
     /// turn (4M triangles: 150 → 85 ns a point; 1M: 85 → 75 ns). Below half a million
     /// triangles (32 MB of records) the index mostly stays in the caches, and asking costs more
     /// than it saves (100k: 62 → 79 ns), so the points are simply cast in turn.
-    pub fn first_hits(&self, points: &[DVec2], hits: &mut [Option<Hit>]) {
-        self.cast_path(points, hits, self.flat.len() >= PREFETCH_FROM);
+    pub fn first_hits(&self, points: &[DVec2], hits: &mut [Hit]) -> Vec<usize> {
+        self.cast_path(points, hits, self.flat.len() >= PREFETCH_FROM)
     }
 
-    fn cast_path(&self, points: &[DVec2], hits: &mut [Option<Hit>], ask_ahead: bool) {
-        if !ask_ahead {
-            points.iter().zip(hits).for_each(|(q, hit)| *hit = self.first_hit(*q));
-            return;
-        }
+    fn cast_path(&self, points: &[DVec2], hits: &mut [Hit], ask_ahead: bool) -> Vec<usize> {
         let g = &self.grid;
+        let mut missed = Vec::new();
+        let mut cast = |i: usize, q: DVec2, cell: Option<usize>, slot: &mut Hit| match cell
+            .and_then(|c| self.first_hit_in(g.list(c), q))
+        {
+            Some(hit) => *slot = hit,
+            None => missed.push(i),
+        };
+        if !ask_ahead {
+            points.iter().zip(hits).enumerate().for_each(|(i, (q, slot))| cast(i, *q, g.cell_number_at(*q), slot));
+            return missed;
+        }
         // The cells of the next 16 points, each worked out once, as it comes into view.
         let mut ahead = [None; 16];
         for (i, slot) in ahead.iter_mut().enumerate() {
             *slot = points.get(i).and_then(|q| g.cell_number_at(*q));
         }
-        for (i, (q, hit)) in points.iter().zip(hits).enumerate() {
+        for (i, (q, slot)) in points.iter().zip(hits).enumerate() {
             let coming = points.get(i + 16).and_then(|q| g.cell_number_at(*q));
             if let Some(c) = coming {
                 prefetch(&g.starts[c]);
             }
-            ahead[i % 16] = coming;
+            let cell = std::mem::replace(&mut ahead[i % 16], coming);
             if let Some(first) = ahead[(i + 8) % 16].and_then(|c| g.ids.get(g.starts[c] as usize)) {
                 prefetch(first);
             }
@@ -184,8 +198,9 @@ impl PlanarIndex {
                     prefetch(&self.flat[id as usize]);
                 }
             }
-            *hit = self.first_hit(*q);
+            cast(i, *q, cell, slot);
         }
+        missed
     }
 
     /// The point of the record's triangle on the ray through `q`, if the closed projected triangle
@@ -581,11 +596,17 @@ mod tests {
         // A path in and out of the grid, longer than the look-ahead.
         let path: Vec<DVec2> =
             (0..200).map(|i| DVec2::new(-2.0 + 0.1 * i as f64, 8.0 + (i as f64 * 0.3).sin() * 9.0)).collect();
+        let unset = Hit { point: DVec3::NAN, normal: DVec3::NAN, triangle: u32::MAX };
         for ask_ahead in [false, true] {
-            let mut hits = vec![None; path.len()];
-            index.cast_path(&path, &mut hits, ask_ahead);
-            assert!(hits.iter().any(Option::is_none) && hits.iter().any(Option::is_some));
-            assert!(path.iter().zip(&hits).all(|(q, hit)| index.first_hit(*q) == *hit), "{ask_ahead}");
+            let mut hits = vec![unset; path.len()];
+            let missed = index.cast_path(&path, &mut hits, ask_ahead);
+            assert!(!missed.is_empty() && missed.len() < path.len());
+            for (i, (q, hit)) in path.iter().zip(&hits).enumerate() {
+                match index.first_hit(*q) {
+                    Some(expected) => assert!(*hit == expected && !missed.contains(&i), "{ask_ahead}"),
+                    None => assert!(hit.triangle == u32::MAX && missed.contains(&i), "{ask_ahead}"),
+                }
+            }
         }
     }
 

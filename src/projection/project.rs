@@ -1,7 +1,7 @@
 use super::subdivide::{subdivide, subdivided_len};
 use crate::mesh::{Hit, PlanarIndex};
 use crate::pattern::Path2;
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -25,6 +25,12 @@ pub enum ProjectionError {
 
 /// Points cast together: enough to keep both cores busy, few enough to hold their hits lightly.
 const BATCH: usize = 1 << 16;
+
+/// Points one core casts in turn, asking memory ahead along the path.
+const CHUNK: usize = 4096;
+
+/// What a run's slot holds until its point is cast; a missed point's slot is dropped unread.
+const UNSET: Hit = Hit { point: DVec3::NAN, normal: DVec3::NAN, triangle: u32::MAX };
 
 /// Far beyond any print (an order-12 Hilbert curve has 16.8M vertices), and still within memory.
 pub const MAX_POINTS: usize = 100_000_000;
@@ -58,31 +64,34 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     let mut batch: Vec<DVec2> = Vec::with_capacity(BATCH);
     let mut path_ends: Vec<usize> = Vec::new();
     let mut run: Vec<Hit> = Vec::new();
-    // The hits' buffer is kept from batch to batch: fresh memory each time costs page faults.
-    let mut hits: Vec<Option<Hit>> = Vec::with_capacity(BATCH);
-    let mut flush = |batch: &mut Vec<DVec2>,
-                     path_ends: &mut Vec<usize>,
-                     projection: &mut Projection,
-                     run: &mut Vec<Hit>| {
-        hits.clear();
-        hits.resize(batch.len(), None);
-        hits.par_chunks_mut(4096).zip(batch.par_chunks(4096)).for_each(|(hits, points)| index.first_hits(points, hits));
-        // Most batches lie within one path and all hit: their hits join the run on every
-        // core at once (the copy and the fresh run's page faults were half a point's time).
-        if path_ends.iter().all(|&end| end == batch.len()) && hits.iter().all(Option::is_some) {
-            run.par_extend(hits.par_drain(..).map(|hit| hit.expect("all hit")));
+    let flush = |batch: &mut Vec<DVec2>,
+                 path_ends: &mut Vec<usize>,
+                 projection: &mut Projection,
+                 run: &mut Vec<Hit>| {
+        // Cast straight into the run (its memory reserved for the path): most batches lie
+        // within one path and all hit, and then their hits are already where they belong.
+        let start = run.len();
+        run.resize(start + batch.len(), UNSET);
+        let missed: Vec<usize> = run[start..]
+            .par_chunks_mut(CHUNK)
+            .zip(batch.par_chunks(CHUNK))
+            .enumerate()
+            .flat_map_iter(|(k, (hits, points))| index.first_hits(points, hits).into_iter().map(move |i| k * CHUNK + i))
+            .collect();
+        if missed.is_empty() && path_ends.iter().all(|&end| end == batch.len()) {
             if !path_ends.is_empty() {
                 close_run(&mut projection.runs, run);
             }
         } else {
+            let cast = run.split_off(start);
+            let mut misses = missed.iter().peekable();
             let mut ends = path_ends.iter().peekable();
-            for (i, hit) in hits.drain(..).enumerate() {
-                match hit {
-                    Some(hit) => run.push(hit),
-                    None => {
-                        projection.missed += 1;
-                        close_run(&mut projection.runs, run);
-                    }
+            for (i, hit) in cast.into_iter().enumerate() {
+                if misses.next_if(|&&m| m == i).is_some() {
+                    projection.missed += 1;
+                    close_run(&mut projection.runs, run);
+                } else {
+                    run.push(hit);
                 }
                 while ends.next_if(|&&end| end == i + 1).is_some() {
                     close_run(&mut projection.runs, run);
@@ -133,5 +142,72 @@ fn close_run(runs: &mut Vec<Vec<Hit>>, run: &mut Vec<Hit>) {
     let done = std::mem::take(run);
     if done.len() >= 2 {
         runs.push(done);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{Frame, Mesh, Triangle};
+    use glam::{DVec3, Vec3};
+
+    /// A 10 × 10 mm square at z = 1 with a hole where 4 < x < 6: rays there miss.
+    fn square_with_a_slot() -> PlanarIndex {
+        let at = |x: f32, y: f32| Vec3::new(x, y, 1.0);
+        let mut triangles = Vec::new();
+        for (x0, x1) in [(0.0, 4.0), (6.0, 10.0)] {
+            triangles.push(Triangle([at(x0, 0.0), at(x1, 0.0), at(x1, 10.0)]));
+            triangles.push(Triangle([at(x0, 0.0), at(x1, 10.0), at(x0, 10.0)]));
+        }
+        PlanarIndex::build(&Mesh { triangles, degenerate_dropped: 0 }, Frame::new(DVec3::NEG_Z).unwrap())
+    }
+
+    /// Runs as a point-by-point reading of the rules gives them: a run ends at each miss and at
+    /// each path's end, and keeps only what has a segment.
+    fn one_by_one(paths: &[Path2], index: &PlanarIndex) -> Vec<Vec<Hit>> {
+        let mut runs = Vec::new();
+        for path in paths {
+            let mut run = Vec::new();
+            for q in path {
+                match index.first_hit(*q) {
+                    Some(hit) => run.push(hit),
+                    None => runs.push(std::mem::take(&mut run)),
+                }
+            }
+            runs.push(run);
+        }
+        runs.retain(|run| run.len() >= 2);
+        runs
+    }
+
+    #[test]
+    fn batches_split_at_misses_and_path_ends_as_points_cast_one_by_one_do() {
+        let index = square_with_a_slot();
+        // Paths of many lengths, so that their ends and the slot's misses fall in every
+        // position of a batch: inside one, on its last point, across two.
+        let sweep = |n: usize, y: f64| -> Path2 {
+            (0..n).map(|i| DVec2::new(10.0 * (i % 1000) as f64 / 999.0, y + i as f64 * 1e-6)).collect()
+        };
+        let paths: Vec<Path2> = [1, 2, 999, BATCH - 1, 1, BATCH, 3 * BATCH / 2, 7, BATCH + 1]
+            .iter()
+            .enumerate()
+            .map(|(k, &n)| sweep(n, 0.5 + k as f64))
+            .collect();
+        let projection = project(&paths, &index, 1e9).unwrap();
+        let total: usize = paths.iter().map(Vec::len).sum();
+        assert!(total > 4 * BATCH && projection.missed > 0);
+        assert_eq!(projection.points, total);
+        assert_eq!(projection.missed, paths.iter().flatten().filter(|q| index.first_hit(**q).is_none()).count());
+        assert_eq!(projection.runs, one_by_one(&paths, &index));
+    }
+
+    #[test]
+    fn a_batch_within_one_path_that_all_hits_stays_one_run() {
+        let index = square_with_a_slot();
+        let path: Path2 =
+            (0..3 * BATCH).map(|i| DVec2::new(1.0 + 2.0 * (i as f64 / (3 * BATCH) as f64), 5.0)).collect();
+        let projection = project(std::slice::from_ref(&path), &index, 1e9).unwrap();
+        assert_eq!((projection.runs.len(), projection.runs[0].len(), projection.missed), (1, 3 * BATCH, 0));
+        assert_eq!(projection.runs, one_by_one(&[path], &index));
     }
 }
