@@ -21,6 +21,16 @@ pub fn subdivided_len(path: &[DVec2], max_segment: f64) -> f64 {
 }
 
 fn pieces(a: DVec2, b: DVec2, max_segment: f64) -> usize {
+    // A dense path's segments mostly need no split, and are told so by their squared length,
+    // without a square root and a division (a third of a point's cast on a path of a million
+    // points). The margin, far above the rounding, keeps every answer the formula's below.
+    if a.distance_squared(b) < max_segment * max_segment * (1.0 - 1e-9) {
+        return 1;
+    }
+    pieces_by_length(a, b, max_segment)
+}
+
+fn pieces_by_length(a: DVec2, b: DVec2, max_segment: f64) -> usize {
     let exact = a.distance(b) / max_segment;
     // A cast and a compare rather than `ceil`, which is a libm call on baseline x86-64.
     let whole = exact as usize;
@@ -41,6 +51,19 @@ mod tests {
     }
 
     proptest! {
+        /// Lengths within a few roundings of the limit, and far from it, either way.
+        #[test]
+        fn the_squared_length_shortcut_gives_the_formulas_count(
+            (x, y) in (-50.0f64..50.0, -50.0f64..50.0),
+            angle in 0.0f64..std::f64::consts::TAU,
+            max in 1e-3f64..1e3,
+            ratio in prop_oneof![0.0f64..3.0, (-64i32..64).prop_map(|k| 1.0 + f64::from(k) * f64::EPSILON)],
+        ) {
+            let a = DVec2::new(x, y);
+            let b = a + DVec2::from_angle(angle) * max * ratio;
+            prop_assert_eq!(pieces(a, b, max), pieces_by_length(a, b, max));
+        }
+
         #[test]
         fn no_piece_is_longer_than_the_limit_and_every_point_stays_on_the_path(
             raw in prop::collection::vec((-50.0f64..50.0, -50.0f64..50.0), 2..20),
