@@ -157,9 +157,10 @@ impl PlanarIndex {
     /// offsets of the points whose ray missed, whose slots are left as they were. Written in place
     /// rather than as options, a projection's hits go straight into its runs. Memory is asked
     /// ahead for what the coming points' queries read, in three steps as each address becomes
-    /// known (the cell's entry 16 points ahead, its list 8 ahead, its first records 4 ahead), so
-    /// that on a mesh far bigger than the caches a path's points do not each wait for memory in
-    /// turn (4M triangles: 150 → 85 ns a point; 1M: 85 → 75 ns). Below half a million
+    /// known (the cell's entry 16 points ahead, its list 8 ahead, its first five records 4 ahead:
+    /// a query reads about five), so that on a mesh far bigger than the caches a path's points do
+    /// not each wait for memory in turn (4M triangles: 150 → 85 ns a point, and the fourth and
+    /// fifth records asked too, a further 8 ns; 1M: 85 → 75 ns). Below half a million
     /// triangles (32 MB of records) the index mostly stays in the caches, and asking costs more
     /// than it saves (100k: 62 → 79 ns), so the points are simply cast in turn.
     pub fn first_hits(&self, points: &[DVec2], hits: &mut [Hit]) -> Vec<usize> {
@@ -194,7 +195,7 @@ impl PlanarIndex {
                 prefetch(first);
             }
             if let Some(c) = ahead[(i + 4) % 16] {
-                for &id in g.list(c).iter().take(3) {
+                for &id in g.list(c).iter().take(5) {
                     prefetch(&self.flat[id as usize]);
                 }
             }
