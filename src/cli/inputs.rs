@@ -64,7 +64,7 @@ pub fn read_bytes(path: Option<&Path>) -> Result<Vec<u8>, Error> {
 }
 
 pub fn read_mesh(path: &Path) -> Result<Mesh, Error> {
-    let bytes = read_bytes(Some(path))?;
+    let bytes = map_or_read(Some(path))?;
     read_stl(&bytes).map_err(|source| Error::Mesh { path: path.display().to_string(), source })
 }
 

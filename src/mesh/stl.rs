@@ -47,17 +47,17 @@ pub fn read_stl(bytes: &[u8]) -> Result<Mesh, StlError> {
     } else {
         return Err(bad_length(bytes));
     };
-    let mut mesh = Mesh::default();
-    for (index, triangle) in raw.into_iter().enumerate() {
-        if let Some(vertex) = triangle.0.iter().find(|v| !v.is_finite()) {
-            return Err(StlError::NonFinite { index, vertex: vertex.to_array() });
-        }
-        if triangle.is_degenerate() {
-            mesh.degenerate_dropped += 1;
-        } else {
-            mesh.triangles.push(triangle);
-        }
+    if let Some((index, vertex)) =
+        raw.iter().enumerate().find_map(|(i, t)| t.0.iter().find(|v| !v.is_finite()).map(|v| (i, v)))
+    {
+        return Err(StlError::NonFinite { index, vertex: vertex.to_array() });
     }
+    // Dropped in place: a second list of a 4M-triangle mesh, grown as it filled, was most of
+    // the read.
+    let mut triangles = raw;
+    let read = triangles.len();
+    triangles.retain(|t| !t.is_degenerate());
+    let mesh = Mesh { degenerate_dropped: read - triangles.len(), triangles };
     if mesh.triangles.is_empty() {
         let why = match mesh.degenerate_dropped {
             0 => String::new(),
