@@ -56,61 +56,39 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     if points > MAX_POINTS as f64 {
         return Err(ProjectionError::TooManyPoints { points, max_segment });
     }
-    let mut projection = Projection { runs: Vec::new(), points: 0, missed: 0 };
-    let mut lo = DVec2::splat(f64::INFINITY);
-    let mut hi = DVec2::splat(f64::NEG_INFINITY);
+    let mut projection = Projection { runs: Vec::new(), points: points as usize, missed: 0 };
     // Points are cast a batch at a time on every core (each cast is independent), then strung
     // into runs in order; a batch bounds the memory the casts hold.
     let mut batch: Vec<DVec2> = Vec::with_capacity(BATCH);
     let mut path_ends: Vec<usize> = Vec::new();
     let mut run: Vec<Hit> = Vec::new();
-    let flush = |batch: &mut Vec<DVec2>,
-                 path_ends: &mut Vec<usize>,
-                 projection: &mut Projection,
-                 run: &mut Vec<Hit>| {
-        // Cast straight into the run (its memory reserved for the path): most batches lie
-        // within one path and all hit, and then their hits are already where they belong.
-        let start = run.len();
-        run.resize(start + batch.len(), UNSET);
-        let missed: Vec<usize> = run[start..]
-            .par_chunks_mut(CHUNK)
-            .zip(batch.par_chunks(CHUNK))
-            .enumerate()
-            .flat_map_iter(|(k, (hits, points))| index.first_hits(points, hits).into_iter().map(move |i| k * CHUNK + i))
-            .collect();
-        if missed.is_empty() && path_ends.iter().all(|&end| end == batch.len()) {
-            if !path_ends.is_empty() {
-                close_run(&mut projection.runs, run);
-            }
-        } else {
-            let cast = run.split_off(start);
-            let mut misses = missed.iter().peekable();
-            let mut ends = path_ends.iter().peekable();
-            for (i, hit) in cast.into_iter().enumerate() {
-                if misses.next_if(|&&m| m == i).is_some() {
-                    projection.missed += 1;
-                    close_run(&mut projection.runs, run);
-                } else {
-                    run.push(hit);
-                }
-                while ends.next_if(|&&end| end == i + 1).is_some() {
-                    close_run(&mut projection.runs, run);
-                }
-            }
-        }
-        batch.clear();
-        path_ends.clear();
-    };
     for (path, &length) in paths.iter().zip(&lengths) {
-        // A run holds at most its path's points: growing it by doubling would copy it over and over.
-        run.reserve(length as usize);
+        if length as usize == path.len() && path.len() >= CHUNK {
+            // A long path that needs no subdivision is its own list of points: cast from it
+            // rather than from a copy (4M triangles, one core: 98 → 89 ns a point).
+            cast_into_runs(index, &batch, &path_ends, &mut projection, &mut run);
+            batch.clear();
+            path_ends.clear();
+            run.reserve(path.len());
+            let pieces = path.chunks(BATCH);
+            let last = pieces.len() - 1;
+            for (k, piece) in pieces.enumerate() {
+                let ends: &[usize] = if k == last { &[piece.len()] } else { &[] };
+                cast_into_runs(index, piece, ends, &mut projection, &mut run);
+            }
+            continue;
+        }
+        // A run holds at most its path's points: growing it by doubling would copy it over and
+        // over. While earlier paths' points wait in the batch, the open run is theirs.
+        if batch.is_empty() {
+            run.reserve(length as usize);
+        }
         for q in subdivide(path, max_segment) {
-            projection.points += 1;
-            lo = lo.min(q);
-            hi = hi.max(q);
             batch.push(q);
             if batch.len() == BATCH {
-                flush(&mut batch, &mut path_ends, &mut projection, &mut run);
+                cast_into_runs(index, &batch, &path_ends, &mut projection, &mut run);
+                batch.clear();
+                path_ends.clear();
             }
         }
         // The path ends after the last point pushed, in this batch or the one just cast.
@@ -119,14 +97,16 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
             n => path_ends.push(n),
         }
     }
-    flush(&mut batch, &mut path_ends, &mut projection, &mut run);
+    cast_into_runs(index, &batch, &path_ends, &mut projection, &mut run);
     close_run(&mut projection.runs, &mut run);
     if projection.missed == projection.points {
+        // Only for the message: the pattern's extent, from its points again.
+        let all = || paths.iter().flat_map(|path| subdivide(path, max_segment));
         let (mesh_min, mesh_max) = index.footprint();
         return Err(ProjectionError::MissesMesh {
             points: projection.points,
-            pattern_min: lo.to_array(),
-            pattern_max: hi.to_array(),
+            pattern_min: all().fold(DVec2::INFINITY, DVec2::min).to_array(),
+            pattern_max: all().fold(DVec2::NEG_INFINITY, DVec2::max).to_array(),
             mesh_min: mesh_min.to_array(),
             mesh_max: mesh_max.to_array(),
         });
@@ -137,10 +117,54 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     Ok(projection)
 }
 
-/// Keeps a run that has a segment to extrude; a lone point has none.
+/// Casts `points` and strings their hits onto `run`, closing it at each miss and at each of
+/// `path_ends` (the number of points before a path's end).
+fn cast_into_runs(
+    index: &PlanarIndex,
+    points: &[DVec2],
+    path_ends: &[usize],
+    projection: &mut Projection,
+    run: &mut Vec<Hit>,
+) {
+    // Cast straight into the run (its memory reserved for the path): most batches lie within
+    // one path and all hit, and then their hits are already where they belong.
+    let start = run.len();
+    run.resize(start + points.len(), UNSET);
+    let missed: Vec<usize> = run[start..]
+        .par_chunks_mut(CHUNK)
+        .zip(points.par_chunks(CHUNK))
+        .enumerate()
+        .flat_map_iter(|(k, (hits, points))| index.first_hits(points, hits).into_iter().map(move |i| k * CHUNK + i))
+        .collect();
+    if missed.is_empty() && path_ends.iter().all(|&end| end == points.len()) {
+        if !path_ends.is_empty() {
+            close_run(&mut projection.runs, run);
+        }
+        return;
+    }
+    let cast = run.split_off(start);
+    let mut misses = missed.iter().peekable();
+    let mut ends = path_ends.iter().peekable();
+    for (i, hit) in cast.into_iter().enumerate() {
+        if misses.next_if(|&&m| m == i).is_some() {
+            projection.missed += 1;
+            close_run(&mut projection.runs, run);
+        } else {
+            run.push(hit);
+        }
+        while ends.next_if(|&&end| end == i + 1).is_some() {
+            close_run(&mut projection.runs, run);
+        }
+    }
+}
+
+/// Keeps a run that has a segment to extrude; a lone point has none. A run cut short by a miss
+/// gives back the rest of the memory reserved for its path (a pattern crossing holes would
+/// otherwise hold up to twice its hits).
 fn close_run(runs: &mut Vec<Vec<Hit>>, run: &mut Vec<Hit>) {
-    let done = std::mem::take(run);
+    let mut done = std::mem::take(run);
     if done.len() >= 2 {
+        done.shrink_to_fit();
         runs.push(done);
     }
 }
@@ -193,12 +217,33 @@ mod tests {
             .enumerate()
             .map(|(k, &n)| sweep(n, 0.5 + k as f64))
             .collect();
-        let projection = project(&paths, &index, 1e9).unwrap();
-        let total: usize = paths.iter().map(Vec::len).sum();
-        assert!(total > 4 * BATCH && projection.missed > 0);
-        assert_eq!(projection.points, total);
-        assert_eq!(projection.missed, paths.iter().flatten().filter(|q| index.first_hit(**q).is_none()).count());
-        assert_eq!(projection.runs, one_by_one(&paths, &index));
+        // Cast as they are (the long ones straight from the path), and split three ways.
+        for max_segment in [1e9, 0.004] {
+            let split: Vec<Path2> = paths.iter().map(|p| subdivide(p, max_segment).collect()).collect();
+            let projection = project(&paths, &index, max_segment).unwrap();
+            let total: usize = split.iter().map(Vec::len).sum();
+            assert!(total > 4 * BATCH && projection.missed > 0);
+            assert_eq!(projection.points, total);
+            assert_eq!(projection.missed, split.iter().flatten().filter(|q| index.first_hit(**q).is_none()).count());
+            assert_eq!(projection.runs, one_by_one(&split, &index), "{max_segment}");
+            // Each run's memory was reserved for its own path, not for the one after it.
+            let (held, used) = projection.runs.iter().fold((0, 0), |(h, u), r| (h + r.capacity(), u + r.len()));
+            assert!(held <= used + used / 2, "{held} slots held for {used} hits");
+        }
+    }
+
+    #[test]
+    fn a_pattern_that_misses_is_told_where_it_lies() {
+        let index = square_with_a_slot();
+        let path: Path2 = (0..2 * CHUNK).map(|i| DVec2::new(5.0, -8.0 + 3.0 * i as f64 / CHUNK as f64)).collect();
+        let Err(ProjectionError::MissesMesh { points, pattern_min, pattern_max, .. }) = project(&[path], &index, 1e9)
+        else {
+            panic!("a path down the slot meets nothing");
+        };
+        assert_eq!(
+            (points, pattern_min, pattern_max),
+            (2 * CHUNK, [5.0, -8.0], [5.0, -8.0 + 3.0 * (2 * CHUNK - 1) as f64 / CHUNK as f64])
+        );
     }
 
     #[test]
