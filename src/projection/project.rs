@@ -65,7 +65,7 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     for (path, &length) in paths.iter().zip(&lengths) {
         if length as usize == path.len() && path.len() >= CHUNK {
             // A long path that needs no subdivision is its own list of points: cast from it
-            // rather than from a copy (4M triangles, one core: 98 → 89 ns a point).
+            // rather than from a copy (4M triangles, one core: 98 → 93 ns a point).
             cast_into_runs(index, &batch, &path_ends, &mut projection, &mut run);
             batch.clear();
             path_ends.clear();
@@ -219,7 +219,8 @@ mod tests {
             .enumerate()
             .map(|(k, &n)| sweep(n, 0.5 + k as f64))
             .collect();
-        // Cast as they are (the long ones straight from the path), and split three ways.
+        // Cast as they are (the long ones straight from the path), and with each segment split
+        // in three (all through the batch).
         for max_segment in [1e9, 0.004] {
             let split: Vec<Path2> = paths.iter().map(|p| subdivide(p, max_segment).collect()).collect();
             let projection = project(&paths, &index, max_segment).unwrap();
@@ -228,7 +229,8 @@ mod tests {
             assert_eq!(projection.points, total);
             assert_eq!(projection.missed, split.iter().flatten().filter(|q| index.first_hit(**q).is_none()).count());
             assert_eq!(projection.runs, one_by_one(&split, &index), "{max_segment}");
-            // Each run's memory was reserved for its own path, not for the one after it.
+            // No run holds much more memory than its hits: none kept the rest of a reservation
+            // made for its whole path, or for the path after it.
             let (held, used) = projection.runs.iter().fold((0, 0), |(h, u), r| (h + r.capacity(), u + r.len()));
             assert!(held <= used + used / 2, "{held} slots held for {used} hits");
         }
