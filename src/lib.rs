@@ -14,5 +14,6 @@ pub mod mesh;
 pub mod pattern;
 mod prefetch;
 pub mod projection;
+mod whole_numbers;
 
 pub use error::Error;

@@ -4,6 +4,7 @@
 
 use super::machine::{self, Move};
 use super::mandrel::LayerSpan;
+use crate::whole_numbers::{first_after, first_at_or_after};
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -75,6 +76,7 @@ impl PrintedTop {
             return;
         }
         let z = a.z.max(b.z) as f32;
+        // A bead asks for three of these on every row of cells it covers.
         let row = |v: f64| first_at_or_after((v - self.origin.y) / self.cell - 0.5);
         let (y0, y1) = (row(lo.y), row(hi.y).min(self.ny));
         let d = b2 - a2;
@@ -140,22 +142,6 @@ fn distinct<'l>(file: &[u8], layers: &[&'l LayerSpan]) -> Vec<&'l LayerSpan> {
     kept
 }
 
-/// The first whole number at or after `t`, and no less than 0: `t.ceil().max(0.0)`, by a cast
-/// and a compare, since `ceil` and `floor` are library calls on baseline x86-64 and a bead asks
-/// for three on every row of cells it covers (the bench's 22 distinct layers: 8.8–13.7 → 7.8 ms).
-fn first_at_or_after(t: f64) -> usize {
-    if t.is_nan() || t <= 0.0 {
-        return 0; // as `max` gives for NaN
-    }
-    let whole = t as usize;
-    whole.saturating_add(usize::from((whole as f64) < t))
-}
-
-/// The first whole number after `t`, and no less than 0: `(t.floor() + 1.0).max(0.0)`.
-fn first_after(t: f64) -> usize {
-    if t >= 0.0 { (t as usize).saturating_add(1) } else { 0 }
-}
-
 /// Where the capsule of radius `half` around segment a..a+d meets the line at height `y`.
 fn capsule_row(a: DVec2, d: DVec2, half: f64, y: f64) -> Option<(f64, f64)> {
     let mut span: Option<(f64, f64)> = None;
@@ -201,16 +187,6 @@ fn capsule_row(a: DVec2, d: DVec2, half: f64, y: f64) -> Option<(f64, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn whole_numbers_around_t_are_ceil_and_floor_by_another_way() {
-        let samples =
-            [-3.5, -1.0, -0.5, -0.0, 0.0, 1e-300, 0.25, 1.0, 2.0, 2.5, 1e6 + 0.5, 4503599627370497.0, 1e30, f64::NAN];
-        for t in samples {
-            assert_eq!(first_at_or_after(t), t.ceil().max(0.0) as usize, "{t}");
-            assert_eq!(first_after(t), (t.floor() + 1.0).max(0.0) as usize, "{t}");
-        }
-    }
 
     #[test]
     fn a_bead_covers_the_cells_within_half_its_width() {

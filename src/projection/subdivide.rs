@@ -1,3 +1,4 @@
+use crate::whole_numbers::first_at_or_after;
 use glam::DVec2;
 
 /// Splits every segment longer than `max_segment` into equal parts, so that the nozzle, moving in
@@ -32,10 +33,7 @@ fn pieces(a: DVec2, b: DVec2, max_segment: f64) -> usize {
 }
 
 fn pieces_by_length(a: DVec2, b: DVec2, max_segment: f64) -> usize {
-    let exact = a.distance(b) / max_segment;
-    // A cast and a compare rather than `ceil`, which is a libm call on baseline x86-64.
-    let whole = exact as usize;
-    (whole + usize::from((whole as f64) < exact)).max(1)
+    first_at_or_after(a.distance(b) / max_segment).max(1)
 }
 
 #[cfg(test)]
@@ -49,6 +47,14 @@ mod tests {
         let out: Vec<DVec2> = subdivide(&path, 0.4).collect();
         let xs: Vec<f64> = out.iter().map(|p| p.x).collect();
         assert_eq!(xs, [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0, 1.0]);
+    }
+
+    #[test]
+    fn a_segment_of_more_pieces_than_an_integer_holds_counts_as_too_many() {
+        // Its count saturates, so a caller's limit on points refuses it, rather than wrapping
+        // round to a single piece.
+        let path = [DVec2::ZERO, DVec2::new(1e30, 0.0)];
+        assert!(subdivided_len(&path, 0.5) >= usize::MAX as f64);
     }
 
     proptest! {
