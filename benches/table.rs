@@ -76,7 +76,7 @@ fn main() {
             let p = project(points, &index, no_split).unwrap();
             assert_eq!(p.missed, 0, "every point is over the saddle");
         };
-        let mut hits = vec![Hit { point: DVec3::NAN, normal: DVec3::NAN, triangle: u32::MAX }; path.len()];
+        let mut hits = vec![Hit::UNSET; path.len()];
         let rays1 = one_core(|| median_secs(3, || assert!(index.first_hits(&path, &mut hits).is_empty())));
         let ordered1 = one_core(|| median_secs(3, || cast(&path_job)));
         let ordered2 = median_secs(3, || cast(&path_job));

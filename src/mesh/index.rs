@@ -28,6 +28,12 @@ pub struct Hit {
     pub triangle: u32,
 }
 
+impl Hit {
+    /// What a slot handed to [`PlanarIndex::first_hits`] may hold before the cast: a missed
+    /// point's slot keeps it, and it is no hit at all (no point, no triangle).
+    pub const UNSET: Hit = Hit { point: DVec3::NAN, normal: DVec3::NAN, triangle: u32::MAX };
+}
+
 pub struct PlanarIndex {
     frame: Frame,
     /// What a point query reads of each triangle, one cache line each, in the order of the grid's
@@ -597,9 +603,8 @@ mod tests {
         // A path in and out of the grid, longer than the look-ahead.
         let path: Vec<DVec2> =
             (0..200).map(|i| DVec2::new(-2.0 + 0.1 * i as f64, 8.0 + (i as f64 * 0.3).sin() * 9.0)).collect();
-        let unset = Hit { point: DVec3::NAN, normal: DVec3::NAN, triangle: u32::MAX };
         for ask_ahead in [false, true] {
-            let mut hits = vec![unset; path.len()];
+            let mut hits = vec![Hit::UNSET; path.len()];
             let missed = index.cast_path(&path, &mut hits, ask_ahead);
             assert!(!missed.is_empty() && missed.len() < path.len());
             for (i, (q, hit)) in path.iter().zip(&hits).enumerate() {

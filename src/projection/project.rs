@@ -1,7 +1,7 @@
 use super::subdivide::{subdivide, subdivided_len};
 use crate::mesh::{Hit, PlanarIndex};
 use crate::pattern::Path2;
-use glam::{DVec2, DVec3};
+use glam::DVec2;
 use rayon::prelude::*;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -28,9 +28,6 @@ const BATCH: usize = 1 << 16;
 
 /// Points one core casts in turn, asking memory ahead along the path.
 const CHUNK: usize = 4096;
-
-/// What a run's slot holds until its point is cast; a missed point's slot is dropped unread.
-const UNSET: Hit = Hit { point: DVec3::NAN, normal: DVec3::NAN, triangle: u32::MAX };
 
 /// Far beyond any print (an order-12 Hilbert curve has 16.8M vertices), and still within memory.
 pub const MAX_POINTS: usize = 100_000_000;
@@ -131,7 +128,7 @@ fn cast_into_runs(
     // filled on every core, since filling them is where the run's fresh pages are faulted in
     // (two cores, 1M triangles: 13.4 → 17.9 M points/s).
     let start = run.len();
-    run.par_extend(rayon::iter::repeat_n(UNSET, points.len()));
+    run.par_extend(rayon::iter::repeat_n(Hit::UNSET, points.len()));
     let missed: Vec<usize> = run[start..]
         .par_chunks_mut(CHUNK)
         .zip(points.par_chunks(CHUNK))
