@@ -10,6 +10,7 @@
 pub mod cli;
 pub mod error;
 pub mod gcode;
+mod huge_pages;
 pub mod mesh;
 pub mod pattern;
 mod prefetch;
