@@ -105,6 +105,57 @@ struct Level {
     min_depth: Vec<f32>,
 }
 
+/// How a point query finds a corner's plane point. Straight down, the usual direction, the plane
+/// point is the corner's own x and y: picking them rather than working them out from the frame
+/// takes a third of the arithmetic out of a containment test (1M triangles: 68 → 63 ns a ray).
+trait ToPlane: Copy {
+    fn to_plane(self, p: DVec3) -> DVec2;
+}
+
+impl ToPlane for Frame {
+    fn to_plane(self, p: DVec3) -> DVec2 {
+        Frame::to_plane(&self, p)
+    }
+}
+
+/// The frame of `0,0,-1`, whose `u` and `v` are +X and +Y: [`Frame::to_plane`] gives the same
+/// numbers (x·1 + y·0 + z·0 is x, but for the sign of a zero, which no test tells apart).
+#[derive(Clone, Copy)]
+struct StraightDown;
+
+impl ToPlane for StraightDown {
+    fn to_plane(self, p: DVec3) -> DVec2 {
+        p.truncate()
+    }
+}
+
+/// The point of the record's triangle on the ray through `q`, if the closed projected triangle
+/// holds `q`.
+fn point_on(flat: &Flat, q: DVec2, plane: impl ToPlane) -> Option<DVec3> {
+    let s = f64::from(flat.winding);
+    // The box first: most candidates fail it, for a few comparisons.
+    if s == 0.0 || q.cmplt(flat.lo.as_dvec2()).any() || q.cmpgt(flat.hi.as_dvec2()).any() {
+        return None;
+    }
+    let corners = flat.facet.corners();
+    let [a, b, c] = corners.map(|p| plane.to_plane(p));
+    let wa = s * orient2d(coord(b), coord(c), coord(q));
+    if wa < 0.0 {
+        return None;
+    }
+    let wb = s * orient2d(coord(c), coord(a), coord(q));
+    if wb < 0.0 {
+        return None;
+    }
+    let wc = s * orient2d(coord(a), coord(b), coord(q));
+    if wc < 0.0 {
+        return None;
+    }
+    let [pa, pb, pc] = corners;
+    let sum = wa + wb + wc;
+    Some((pa * wa + pb * wb + pc * wc) / sum)
+}
+
 fn coord(p: DVec2) -> Coord<f64> {
     Coord { x: p.x, y: p.y }
 }
@@ -133,18 +184,18 @@ impl PlanarIndex {
 
     /// The first surface met by the ray through plane point `q`, or `None` where it misses.
     pub fn first_hit(&self, q: DVec2) -> Option<Hit> {
-        self.first_hit_in(self.grid.cell_at(q)?, q)
+        self.first_hit_in(self.grid.cell_at(q)?, q, self.frame)
     }
 
     /// The first hit among the triangles of `list`, the cell holding `q`.
-    fn first_hit_in(&self, list: &[u32], q: DVec2) -> Option<Hit> {
+    fn first_hit_in(&self, list: &[u32], q: DVec2, plane: impl ToPlane) -> Option<Hit> {
         let mut best: Option<(f64, &Flat, DVec3)> = None;
         for &id in list {
             let flat = &self.flat[id as usize];
             if best.is_some_and(|(d, _, _)| f64::from(flat.min_depth) > d) {
                 break;
             }
-            let Some(point) = self.point_on(flat, q) else { continue };
+            let Some(point) = point_on(flat, q, plane) else { continue };
             let depth = self.frame.depth(point);
             if best.is_none_or(|(d, b, _)| depth < d || (depth == d && flat.triangle < b.triangle)) {
                 best = Some((depth, flat, point));
@@ -170,14 +221,19 @@ impl PlanarIndex {
     /// triangles (32 MB of records) the index mostly stays in the caches, and asking costs more
     /// than it saves (100k: 62 → 79 ns), so the points are simply cast in turn.
     pub fn first_hits(&self, points: &[DVec2], hits: &mut [Hit]) -> Vec<usize> {
-        self.cast_path(points, hits, self.flat.len() >= PREFETCH_FROM)
+        let ask_ahead = self.flat.len() >= PREFETCH_FROM;
+        if (self.frame.u, self.frame.v) == (DVec3::X, DVec3::Y) {
+            self.cast_path(points, hits, ask_ahead, StraightDown)
+        } else {
+            self.cast_path(points, hits, ask_ahead, self.frame)
+        }
     }
 
-    fn cast_path(&self, points: &[DVec2], hits: &mut [Hit], ask_ahead: bool) -> Vec<usize> {
+    fn cast_path(&self, points: &[DVec2], hits: &mut [Hit], ask_ahead: bool, plane: impl ToPlane) -> Vec<usize> {
         let g = &self.grid;
         let mut missed = Vec::new();
         let mut cast = |i: usize, q: DVec2, cell: Option<usize>, slot: &mut Hit| match cell
-            .and_then(|c| self.first_hit_in(g.list(c), q))
+            .and_then(|c| self.first_hit_in(g.list(c), q, plane))
         {
             Some(hit) => *slot = hit,
             None => missed.push(i),
@@ -208,33 +264,6 @@ impl PlanarIndex {
             cast(i, *q, cell, slot);
         }
         missed
-    }
-
-    /// The point of the record's triangle on the ray through `q`, if the closed projected triangle
-    /// holds `q`.
-    fn point_on(&self, flat: &Flat, q: DVec2) -> Option<DVec3> {
-        let s = f64::from(flat.winding);
-        // The box first: most candidates fail it, for a few comparisons.
-        if s == 0.0 || q.cmplt(flat.lo.as_dvec2()).any() || q.cmpgt(flat.hi.as_dvec2()).any() {
-            return None;
-        }
-        let corners = flat.facet.corners();
-        let [a, b, c] = corners.map(|p| self.frame.to_plane(p));
-        let wa = s * orient2d(coord(b), coord(c), coord(q));
-        if wa < 0.0 {
-            return None;
-        }
-        let wb = s * orient2d(coord(c), coord(a), coord(q));
-        if wb < 0.0 {
-            return None;
-        }
-        let wc = s * orient2d(coord(a), coord(b), coord(q));
-        if wc < 0.0 {
-            return None;
-        }
-        let [pa, pb, pc] = corners;
-        let sum = wa + wb + wc;
-        Some((pa * wa + pb * wb + pc * wc) / sum)
     }
 
     /// Calls `visit` with each triangle that may hold a point above the head's lower envelope
@@ -603,14 +632,18 @@ mod tests {
         // A path in and out of the grid, longer than the look-ahead.
         let path: Vec<DVec2> =
             (0..200).map(|i| DVec2::new(-2.0 + 0.1 * i as f64, 8.0 + (i as f64 * 0.3).sin() * 9.0)).collect();
-        for ask_ahead in [false, true] {
+        // Each way, and with the corners' plane points picked as well as worked out from the frame.
+        for (ask_ahead, picked) in [(false, false), (true, false), (false, true), (true, true)] {
             let mut hits = vec![Hit::UNSET; path.len()];
-            let missed = index.cast_path(&path, &mut hits, ask_ahead);
+            let missed = match picked {
+                true => index.cast_path(&path, &mut hits, ask_ahead, StraightDown),
+                false => index.cast_path(&path, &mut hits, ask_ahead, index.frame),
+            };
             assert!(!missed.is_empty() && missed.len() < path.len());
             for (i, (q, hit)) in path.iter().zip(&hits).enumerate() {
                 match index.first_hit(*q) {
-                    Some(expected) => assert!(*hit == expected && !missed.contains(&i), "{ask_ahead}"),
-                    None => assert!(hit.triangle == u32::MAX && missed.contains(&i), "{ask_ahead}"),
+                    Some(expected) => assert!(*hit == expected && !missed.contains(&i), "{ask_ahead} {picked}"),
+                    None => assert!(hit.triangle == u32::MAX && missed.contains(&i), "{ask_ahead} {picked}"),
                 }
             }
         }
