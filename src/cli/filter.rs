@@ -7,7 +7,7 @@ use super::copy_ahead;
 use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
 use super::output::{PendingFile, write_output};
 use super::preview::{self, Scene};
-use super::report::{CollisionReport, GapReport, MandrelReport, Report, Timings};
+use super::report::{CollisionReport, GapReport, Laps, MandrelReport, Report, Timings};
 use super::slic3r_env;
 use crate::Error;
 use crate::gcode::Mandrel;
@@ -71,23 +71,25 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         let pending = PendingFile::create(target).ok()?; // a target that cannot be made is reported below
         Some((pending, input))
     });
-    let (mut job, copied) = match file_to_file {
+    // Writing is timed from the end of the preparation, the wait for the copy included.
+    let (mut job, copied, mut laps) = match file_to_file {
         Some((mut pending, input)) => {
             let stop = AtomicBool::new(false);
             let out = pending.file().try_clone().ok();
-            let (job, ahead) = std::thread::scope(|scope| {
+            let (job, ahead, laps) = std::thread::scope(|scope| {
                 let copying = out.map(|out| scope.spawn(|| copy_ahead::copy_layers(input, out, &stop)));
                 let prepared = prepare(args, args.on_collision);
+                let laps = Laps::start();
                 stop.store(prepared.is_err(), Ordering::Relaxed);
                 let ahead = copying.and_then(|c| c.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
-                prepared.map(|job| (job, ahead))
+                prepared.map(|job| (job, ahead, laps))
             })?;
-            (job, Some((pending, input, ahead)))
+            (job, Some((pending, input, ahead)), laps)
         }
-        None => (prepare(args, args.on_collision)?, None),
+        None => (prepare(args, args.on_collision)?, None, Laps::start()),
     };
     let combined = job.combined.as_ref().expect("patterns were given");
-    Timings::time(&mut job.report.timings.write_s, || match copied {
+    let written = match copied {
         Some((mut pending, input, ahead)) => {
             let mut source = File::open(input).map_err(|source| Error::Io { path: display(Some(input)), source })?;
             if !source.metadata().is_ok_and(|m| m.len() == job.file.len() as u64) {
@@ -98,8 +100,10 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             pending.persist()
         }
         None => write_output(target, |w| combined.write_to(&job.file, w)),
-    })?;
+    };
     let t = &mut job.report.timings;
+    laps.lap(&mut t.write_s);
+    written?;
     t.total_s = started.elapsed().as_secs_f64();
     if args.verbose {
         eprintln!("{}", t.line());
@@ -124,11 +128,16 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     // The mesh is read and indexed while the G-code is read: neither needs the other, and a
     // scanned mandrel of millions of facets takes longer than a big G-code. Errors are still told
     // G-code first.
+    // The mesh's clock starts before its thread does: on a busy machine a thread was seen to take
+    // a millisecond to start, part of the run's time that no stage would hold otherwise.
     let (gcode, meshed) = std::thread::scope(|scope| {
-        let meshed = scope.spawn(|| -> Result<_, Error> {
+        let mut laps = Laps::start();
+        let meshed = scope.spawn(move || -> Result<_, Error> {
             let (mut read_s, mut build_s) = (0.0, 0.0);
-            let mesh = Timings::time(&mut read_s, || read_mesh(&p.mesh))?;
-            let index = Timings::time(&mut build_s, || PlanarIndex::build(&mesh, frame));
+            let mesh = read_mesh(&p.mesh)?;
+            laps.lap(&mut read_s);
+            let index = PlanarIndex::build(&mesh, frame);
+            laps.lap(&mut build_s);
             Ok((mesh, index, read_s, build_s))
         });
         let gcode = Timings::time(&mut t.read_gcode_s, || -> Result<_, Error> {
@@ -141,6 +150,8 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let (file, mandrel) = gcode?;
     let (mesh, index, read_mesh_s, build_index_s) = meshed?;
     (t.read_mesh_s, t.build_index_s) = (read_mesh_s, build_index_s);
+    // From here the stages run in turn, on one clock.
+    let mut laps = Laps::start();
 
     // Flags, then PrusaSlicer's environment for its post-processing scripts, then the file.
     let (file_says, env) = (mandrel.defaults(), slic3r_env::defaults());
@@ -176,7 +187,6 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         mandrel: p.report.is_some().then(|| MandrelReport::of(&mandrel, &file)),
         ..Report::default()
     };
-    let clock = Instant::now();
     let offset = match args.offset {
         Some(offset) => {
             report.offset_source = "given";
@@ -201,8 +211,8 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
             offset
         }
     };
-    t.place_s = clock.elapsed().as_secs_f64();
     report.offset = offset.to_array();
+    laps.lap(&mut t.place_s);
 
     // Patterns are drawn in bed coordinates; the index works in the mesh's.
     let shift: DVec2 = frame.to_plane(offset);
@@ -214,7 +224,6 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         shift,
         max_segment: p.max_segment,
     };
-    let clock = Instant::now();
     let plan = match patterns.len() {
         0 => LayerPlan { sources: Vec::new(), courses: Vec::new() },
         n => args.layer_strategy.plan(args.layers as usize, n),
@@ -319,7 +328,6 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
             stack.clipped
         );
     }
-    t.project_s = clock.elapsed().as_secs_f64();
     report.paths = stack.layers.iter().map(|l| l.paths.len()).sum();
     report.travel = Some(stack.travel);
     report.naive_travel = Some(stack.naive_travel);
@@ -339,9 +347,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     // The head against the pattern printed before each point, now that the print order is known.
     let clock = Instant::now();
     let over_pattern = head::pattern_collisions(&layers, &frame, &args.head);
-    let spent = clock.elapsed().as_secs_f64();
-    t.project_s += spent;
-    t.head_s += spent;
+    t.head_s += clock.elapsed().as_secs_f64();
     if !over_pattern.is_empty() {
         let n = over_pattern.len();
         report.collision_count += n;
@@ -384,6 +390,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         return Err(refusal);
     }
     let bed = args.bed.map(|size| Bed::new(size.to_array(), false, "--bed")).or(mandrel.bed());
+    laps.lap(&mut t.project_s);
     if let Some(bed) = bed {
         let travel_z = highest + TRAVEL_CLEARANCE_MM;
         let outside = layers
@@ -410,7 +417,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         let specs: Vec<&str> = patterns.iter().map(|p| p.spec()).collect();
         let note =
             format!("{} layer(s) of {}, layer strategy {}", layers.len(), specs.join(" + "), args.layer_strategy);
-        Timings::time(&mut t.emit_s, || combine(&mandrel, &layers, &settings, &note))
+        combine(&mandrel, &layers, &settings, &note)
     });
     if let Some(combined) = &combined {
         report.layers = Some(combined.layers);
@@ -420,6 +427,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         report.speed_mm_s = Some(settings.speed_mm_s);
         report.flow_mm3_s = Some(settings.speed_mm_s * settings.line_width * settings.layer_height);
     }
+    laps.lap(&mut t.emit_s);
     t.total_s = started.elapsed().as_secs_f64();
     report.timings = t;
     Ok(Job { file, mandrel, settings, combined, report })

@@ -4,7 +4,7 @@ use super::args::ProjectArgs;
 use super::cast::Caster;
 use super::inputs::{parse_patterns, read_mesh};
 use super::output::write_output;
-use super::report::{Report, Timings};
+use super::report::{Laps, Report, Timings};
 use crate::Error;
 use crate::mesh::{Frame, PlanarIndex};
 use crate::pattern::Footprint;
@@ -14,15 +14,17 @@ use std::time::Instant;
 
 pub fn run(args: &ProjectArgs) -> Result<(), Error> {
     let started = Instant::now();
+    let mut laps = Laps::start();
     let p = &args.projection;
     let patterns = parse_patterns(&p.pattern)?;
     let frame = Frame::new(p.direction)?;
     let mut t = Timings::default();
-    let mesh = Timings::time(&mut t.read_mesh_s, || read_mesh(&p.mesh))?;
-    let index = Timings::time(&mut t.build_index_s, || PlanarIndex::build(&mesh, frame));
+    let mesh = read_mesh(&p.mesh)?;
+    laps.lap(&mut t.read_mesh_s);
+    let index = PlanarIndex::build(&mesh, frame);
+    laps.lap(&mut t.build_index_s);
     let (min, max) = index.footprint();
     let footprint = Footprint { min, max };
-    let clock = Instant::now();
     let mut report =
         Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
     let mut csv = String::from("path,x,y,z,nx,ny,nz\n");
@@ -38,9 +40,10 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
         }
         report.patterns.push(pattern.spec().to_string());
     }
-    t.project_s = clock.elapsed().as_secs_f64();
     report.offset_source = "none";
-    Timings::time(&mut t.write_s, || write_output(p.output.as_deref(), |w| w.write_all(csv.as_bytes())))?;
+    laps.lap(&mut t.project_s);
+    write_output(p.output.as_deref(), |w| w.write_all(csv.as_bytes()))?;
+    laps.lap(&mut t.write_s);
     t.total_s = started.elapsed().as_secs_f64();
     report.timings = t;
     if let Some(path) = &p.report {

@@ -61,7 +61,9 @@ pub struct Report {
     pub timings: Timings,
 }
 
-/// Where the run's time went, stage by stage, in seconds.
+/// Where the run's time went, stage by stage, in seconds. The mesh is read and indexed while the
+/// G-code is read; the stages after them are laps of one clock ([`Laps`]), so that with the
+/// longer of the two sides they add up to `total_s`, but for a thread's join.
 #[derive(Debug, Default, Clone, Copy, Serialize)]
 pub struct Timings {
     pub read_gcode_s: f64,
@@ -69,7 +71,8 @@ pub struct Timings {
     pub build_index_s: f64,
     /// Finding where the mesh sits on the bed and checking it against the outer walls.
     pub place_s: f64,
-    /// Placing, subdividing, casting, ordering and stacking the patterns, and checking them.
+    /// Placing, subdividing, casting, ordering and stacking the patterns, checking them, and
+    /// drawing the preview when one is asked for.
     pub project_s: f64,
     /// Of `project_s`, the head's and the slope's checks against the mandrel and the pattern.
     pub head_s: f64,
@@ -79,8 +82,26 @@ pub struct Timings {
     pub total_s: f64,
 }
 
+/// The clock of a run's stages taken in turn: each lap runs from the end of the one before, so
+/// that the work between two stages (the settings, the report's own fields) is counted in the
+/// stage it ends, and the stages add up to the run whatever the machine is doing.
+pub struct Laps(std::time::Instant);
+
+impl Laps {
+    pub fn start() -> Self {
+        Self(std::time::Instant::now())
+    }
+
+    /// Adds the time since the last lap, or the start, to `slot`.
+    pub fn lap(&mut self, slot: &mut f64) {
+        let now = std::time::Instant::now();
+        *slot += (now - self.0).as_secs_f64();
+        self.0 = now;
+    }
+}
+
 impl Timings {
-    /// Runs `stage`, adding its time to `slot`.
+    /// Runs `stage`, adding its time to `slot`: for a stage run beside others, or within one.
     pub fn time<T>(slot: &mut f64, stage: impl FnOnce() -> T) -> T {
         let clock = std::time::Instant::now();
         let value = stage();
