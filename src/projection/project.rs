@@ -157,12 +157,14 @@ fn cast_into_runs(
     }
 }
 
-/// Reserves room for a path's hits, on huge pages where it is big enough to take them: the cast
-/// is where the fresh memory is first written, and faulting it in 4 KiB at a time was a sixth of
-/// a point's time (1M triangles, one core: 99 → 83 ns a point).
+/// Reserves room for a path's hits, on huge pages faulted in on every core where it is big
+/// enough to take them: faulting fresh memory in 4 KiB at a time as the cast first wrote it was
+/// a tenth of a point's time (1M triangles, one core: 87 → 78 ns a point; two cores: 50 → 44–49).
+/// A path whose rays miss holds its whole reservation until its first run closes, as much as a
+/// path that all hits would.
 fn reserve_run(run: &mut Vec<Hit>, points: usize) {
     run.reserve(points);
-    crate::huge_pages::advise_spare(run);
+    crate::huge_pages::fault_in_spare(run);
 }
 
 /// Keeps a run that has a segment to extrude; a lone point has none. A run cut short by a miss
