@@ -143,20 +143,65 @@ impl LSystem {
     /// The drawn paths, in steps of length 1, starting at the origin heading +X. A move without
     /// drawing, or a `]` that returns the turtle elsewhere, starts a new path.
     pub fn walk(&self) -> Vec<Path2> {
+        // Each symbol is read once into its rule and its action: looking its rule up by hashing,
+        // for every symbol of a million-step curve, was most of the walk's time (Hilbert order
+        // 10: 58 ms).
+        let numbered: HashMap<char, usize> = self.rules.keys().enumerate().map(|(i, &c)| (c, i)).collect();
+        let read = |text: &str| -> Vec<Symbol> {
+            text.chars().map(|c| Symbol { rule: numbered.get(&c).copied(), act: Act::of(c, self) }).collect()
+        };
+        let mut bodies = vec![Vec::new(); numbered.len()];
+        for (c, &i) in &numbered {
+            bodies[i] = read(&self.rules[c]);
+        }
         let mut turtle =
             Turtle { at: DVec2::ZERO, heading: Heading::default(), saved: Vec::new(), paths: Vec::new(), path: vec![] };
-        for symbol in self.axiom.chars() {
-            self.expand(symbol, self.iterations, &mut turtle);
+        for symbol in read(&self.axiom) {
+            expand(&bodies, symbol, self.iterations, &mut turtle, self.angle_deg);
         }
         turtle.finish_path();
         turtle.paths
     }
+}
 
-    fn expand(&self, symbol: char, depth: u32, turtle: &mut Turtle) {
-        match self.rules.get(&symbol) {
-            Some(body) if depth > 0 => body.chars().for_each(|s| self.expand(s, depth - 1, turtle)),
-            _ => turtle.act(symbol, self),
+/// A symbol as the walk reads it: the rule that rewrites it, if any, and what the turtle does
+/// with it where it is not rewritten.
+#[derive(Debug, Clone, Copy)]
+struct Symbol {
+    rule: Option<usize>,
+    act: Act,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Act {
+    Turn(i64),
+    About,
+    Save,
+    Restore,
+    Draw,
+    Skip,
+    Nothing,
+}
+
+impl Act {
+    fn of(c: char, system: &LSystem) -> Self {
+        match c {
+            '+' => Act::Turn(1),
+            '-' => Act::Turn(-1),
+            '|' => Act::About,
+            '[' => Act::Save,
+            ']' => Act::Restore,
+            c if system.draw.contains(c) => Act::Draw,
+            c if system.skip.contains(c) => Act::Skip,
+            _ => Act::Nothing,
         }
+    }
+}
+
+fn expand(bodies: &[Vec<Symbol>], symbol: Symbol, depth: u32, turtle: &mut Turtle, angle_deg: f64) {
+    match symbol.rule {
+        Some(rule) if depth > 0 => bodies[rule].iter().for_each(|&s| expand(bodies, s, depth - 1, turtle, angle_deg)),
+        _ => turtle.act(symbol.act, angle_deg),
     }
 }
 
@@ -236,13 +281,12 @@ fn unit(degrees: f64) -> DVec2 {
 }
 
 impl Turtle {
-    fn act(&mut self, symbol: char, system: &LSystem) {
-        match symbol {
-            '+' => self.heading.turns += 1,
-            '-' => self.heading.turns -= 1,
-            '|' => self.heading.about = !self.heading.about,
-            '[' => self.saved.push((self.at, self.heading)),
-            ']' => {
+    fn act(&mut self, act: Act, angle_deg: f64) {
+        match act {
+            Act::Turn(by) => self.heading.turns += by,
+            Act::About => self.heading.about = !self.heading.about,
+            Act::Save => self.saved.push((self.at, self.heading)),
+            Act::Restore => {
                 if let Some((at, heading)) = self.saved.pop() {
                     if at != self.at {
                         self.finish_path();
@@ -250,18 +294,18 @@ impl Turtle {
                     (self.at, self.heading) = (at, heading);
                 }
             }
-            c if system.draw.contains(c) => {
+            Act::Draw => {
                 if self.path.is_empty() {
                     self.path.push(self.at);
                 }
-                self.at += unit(self.heading.degrees(system.angle_deg));
+                self.at += unit(self.heading.degrees(angle_deg));
                 self.path.push(self.at);
             }
-            c if system.skip.contains(c) => {
+            Act::Skip => {
                 self.finish_path();
-                self.at += unit(self.heading.degrees(system.angle_deg));
+                self.at += unit(self.heading.degrees(angle_deg));
             }
-            _ => {}
+            Act::Nothing => {}
         }
     }
 
