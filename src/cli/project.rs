@@ -27,21 +27,24 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
     let footprint = Footprint { min, max };
     let mut report =
         Report { triangles: mesh.triangles.len(), degenerate_triangles: mesh.degenerate_dropped, ..Report::default() };
-    let mut csv = String::from("path,x,y,z,nx,ny,nz\n");
     let caster = Caster { index: &index, frame: &frame, footprint, shift: DVec2::ZERO, max_segment: p.max_segment };
+    let mut runs = Vec::new();
     for pattern in &patterns {
-        for run in &caster.cast(&[pattern], 0.0, &mut report)? {
-            for hit in run {
-                let (q, n) = (hit.point, hit.normal);
-                let _ =
-                    writeln!(csv, "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", report.paths, q.x, q.y, q.z, n.x, n.y, n.z);
-            }
-            report.paths += 1;
-        }
+        runs.extend(caster.cast(&[pattern], 0.0, &mut report)?);
         report.patterns.push(pattern.spec().to_string());
     }
+    report.paths = runs.len();
     report.offset_source = "none";
     laps.lap(&mut t.project_s);
+    // Formatting is writing: on a million points it took most of the time once counted as
+    // projecting (0.6 s of the 0.65 s then reported).
+    let mut csv = String::from("path,x,y,z,nx,ny,nz\n");
+    for (path, run) in runs.iter().enumerate() {
+        for hit in run {
+            let (q, n) = (hit.point, hit.normal);
+            let _ = writeln!(csv, "{path},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", q.x, q.y, q.z, n.x, n.y, n.z);
+        }
+    }
     write_output(p.output.as_deref(), |w| w.write_all(csv.as_bytes()))?;
     laps.lap(&mut t.write_s);
     t.total_s = started.elapsed().as_secs_f64();
