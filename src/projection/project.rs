@@ -125,8 +125,9 @@ fn cast_into_runs(
 ) {
     // Cast straight into the run (its memory reserved for the path): most batches lie within
     // one path and all hit, and then their hits are already where they belong. The slots are
-    // filled on every core, since filling them is where the run's fresh pages are faulted in
-    // (two cores, 1M triangles: 13.4 → 17.9 M points/s).
+    // filled on every core, since for a run too small for huge pages (see `reserve_run`)
+    // filling them is where its fresh pages are faulted in (two cores, 1M triangles, before
+    // huge pages: 13.4 → 17.9 M points/s).
     let start = run.len();
     run.par_extend(rayon::iter::repeat_n(Hit::UNSET, points.len()));
     let missed: Vec<usize> = run[start..]
