@@ -345,9 +345,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let highest =
         layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| p.z).fold(bounds.max.z + offset.z, f64::max);
     // The head against the pattern printed before each point, now that the print order is known.
-    let clock = Instant::now();
-    let over_pattern = head::pattern_collisions(&layers, &frame, &args.head);
-    t.head_s += clock.elapsed().as_secs_f64();
+    let over_pattern = Timings::time(&mut t.head_s, || head::pattern_collisions(&layers, &frame, &args.head));
     if !over_pattern.is_empty() {
         let n = over_pattern.len();
         report.collision_count += n;
