@@ -63,9 +63,7 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
         if length as usize == path.len() && path.len() >= CHUNK {
             // A long path that needs no subdivision is its own list of points: cast from it
             // rather than from a copy (4M triangles, one core: 98 → 93 ns a point).
-            cast_into_runs(index, &batch, &path_ends, &mut projection, &mut run);
-            batch.clear();
-            path_ends.clear();
+            cast_batch(index, &mut batch, &mut path_ends, &mut projection, &mut run);
             reserve_run(&mut run, path.len());
             let pieces = path.chunks(BATCH);
             let last = pieces.len() - 1;
@@ -83,9 +81,7 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
         for q in subdivide(path, max_segment) {
             batch.push(q);
             if batch.len() == BATCH {
-                cast_into_runs(index, &batch, &path_ends, &mut projection, &mut run);
-                batch.clear();
-                path_ends.clear();
+                cast_batch(index, &mut batch, &mut path_ends, &mut projection, &mut run);
             }
         }
         // The path ends after the last point pushed, in this batch or the one just cast.
@@ -94,7 +90,7 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
             n => path_ends.push(n),
         }
     }
-    cast_into_runs(index, &batch, &path_ends, &mut projection, &mut run);
+    cast_batch(index, &mut batch, &mut path_ends, &mut projection, &mut run);
     close_run(&mut projection.runs, &mut run);
     if projection.missed == projection.points {
         // Only for the message: the pattern's extent, from its points again.
@@ -112,6 +108,19 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
         return Err(ProjectionError::NothingToPrint);
     }
     Ok(projection)
+}
+
+/// Casts the batch's points onto the runs (see [`cast_into_runs`]) and empties it for the next.
+fn cast_batch(
+    index: &PlanarIndex,
+    batch: &mut Vec<DVec2>,
+    path_ends: &mut Vec<usize>,
+    projection: &mut Projection,
+    run: &mut Vec<Hit>,
+) {
+    cast_into_runs(index, batch, path_ends, projection, run);
+    batch.clear();
+    path_ends.clear();
 }
 
 /// Casts `points` and strings their hits onto `run`, closing it at each miss and at each of
