@@ -9,7 +9,7 @@
 mod support;
 
 use conformal::gcode::Mandrel;
-use conformal::mesh::{Frame, Hit, PlanarIndex, read_stl};
+use conformal::mesh::{Frame, PlanarIndex, read_stl};
 use conformal::projection::project;
 use glam::{DVec2, DVec3};
 use std::path::Path;
@@ -76,8 +76,13 @@ fn main() {
             let p = project(points, &index, no_split).unwrap();
             assert_eq!(p.missed, 0, "every point is over the saddle");
         };
-        let mut hits = vec![Hit::UNSET; path.len()];
-        let rays1 = one_core(|| median_secs(3, || assert!(index.first_hits(&path, &mut hits).is_empty())));
+        let mut hits = Vec::with_capacity(path.len());
+        let rays1 = one_core(|| {
+            median_secs(3, || {
+                hits.clear();
+                assert!(index.cast_onto(&path, &mut hits).is_empty())
+            })
+        });
         let ordered1 = one_core(|| median_secs(3, || cast(&path_job)));
         let ordered2 = median_secs(3, || cast(&path_job));
         let random1 = one_core(|| median_secs(3, || cast(&random_job)));

@@ -15,6 +15,7 @@ use crate::prefetch::prefetch;
 use glam::{DVec2, DVec3, Vec2};
 use rayon::prelude::*;
 use robust::{Coord, orient2d};
+use std::mem::MaybeUninit;
 
 /// Where a ray met the mesh: a small named struct rather than a tuple.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,8 +30,8 @@ pub struct Hit {
 }
 
 impl Hit {
-    /// What a slot handed to [`PlanarIndex::first_hits`] may hold before the cast: a missed
-    /// point's slot keeps it, and it is no hit at all (no point, no triangle).
+    /// What [`PlanarIndex::cast_onto`] puts in a missed point's slot: no hit at all (no point,
+    /// no triangle).
     pub const UNSET: Hit = Hit { point: DVec3::NAN, normal: DVec3::NAN, triangle: u32::MAX };
 }
 
@@ -91,6 +92,9 @@ thread_local! {
 
 /// The pyramid nodes still to look at (level, x, y), and the triangles found.
 type AboveLists = (Vec<(usize, usize, usize)>, Vec<u32>);
+
+/// Points one core casts in turn, asking memory ahead along the path.
+pub const CHUNK: usize = 4096;
 
 /// Where asking memory ahead starts to pay (measured on this project's machine: even at 500k).
 const PREFETCH_FROM: usize = 500_000;
@@ -210,9 +214,39 @@ impl PlanarIndex {
         })
     }
 
-    /// `first_hit` for each of `points` in turn, into the slot of `hits` beside it; returns the
-    /// offsets of the points whose ray missed, whose slots are left as they were. Written in place
-    /// rather than as options, a projection's hits go straight into its runs. Memory is asked
+    /// Appends each point's first hit to `hits`, or [`Hit::UNSET`] where its ray misses, and
+    /// returns the offsets (among `points`) of those that missed. Chunks of the points are cast
+    /// on every core, each in order. Written straight into `hits`' spare room, never filled
+    /// first: filling 56 bytes a point only for the cast to write over them was 5 ns of a point
+    /// (1M triangles, one core: 77 → 72 ns).
+    pub fn cast_onto(&self, points: &[DVec2], hits: &mut Vec<Hit>) -> Vec<usize> {
+        self.cast_into_spare(points, hits, |points, slots| self.first_hits(points, slots))
+    }
+
+    /// `cast`, which must write every slot it is handed, over chunks of `points` and of the room
+    /// after `hits`, which then holds them all.
+    fn cast_into_spare(
+        &self,
+        points: &[DVec2],
+        hits: &mut Vec<Hit>,
+        cast: impl Fn(&[DVec2], &mut [MaybeUninit<Hit>]) -> Vec<usize> + Sync,
+    ) -> Vec<usize> {
+        let start = hits.len();
+        hits.reserve(points.len());
+        let missed = hits.spare_capacity_mut()[..points.len()]
+            .par_chunks_mut(CHUNK)
+            .zip(points.par_chunks(CHUNK))
+            .enumerate()
+            .flat_map_iter(|(k, (slots, points))| cast(points, slots).into_iter().map(move |i| k * CHUNK + i))
+            .collect();
+        // SAFETY: the first `points.len()` slots after `start` were each written by `cast`, and
+        // `Hit` is `Copy`, so nothing is dropped or leaked whatever they held before.
+        unsafe { hits.set_len(start + points.len()) };
+        missed
+    }
+
+    /// `first_hit` for each of `points` in turn, into the slot beside it ([`Hit::UNSET`] where it
+    /// misses); returns the offsets of the points whose ray missed. Memory is asked
     /// ahead for what the coming points' queries read, in three steps as each address becomes
     /// known (the cell's entry 16 points ahead, its list 8 ahead, its first five records 4 ahead:
     /// a query reads about five), so that on a mesh far bigger than the caches a path's points do
@@ -220,7 +254,7 @@ impl PlanarIndex {
     /// fifth records asked too, a further 8 ns; 1M: 85 → 75 ns). Below half a million
     /// triangles (32 MB of records) the index mostly stays in the caches, and asking costs more
     /// than it saves (100k: 62 → 79 ns), so the points are simply cast in turn.
-    pub fn first_hits(&self, points: &[DVec2], hits: &mut [Hit]) -> Vec<usize> {
+    fn first_hits(&self, points: &[DVec2], hits: &mut [MaybeUninit<Hit>]) -> Vec<usize> {
         let ask_ahead = self.flat.len() >= PREFETCH_FROM;
         if (self.frame.u, self.frame.v) == (DVec3::X, DVec3::Y) {
             self.cast_path(points, hits, ask_ahead, StraightDown)
@@ -229,14 +263,21 @@ impl PlanarIndex {
         }
     }
 
-    fn cast_path(&self, points: &[DVec2], hits: &mut [Hit], ask_ahead: bool, plane: impl ToPlane) -> Vec<usize> {
+    fn cast_path(
+        &self,
+        points: &[DVec2],
+        hits: &mut [MaybeUninit<Hit>],
+        ask_ahead: bool,
+        plane: impl ToPlane,
+    ) -> Vec<usize> {
         let g = &self.grid;
         let mut missed = Vec::new();
-        let mut cast = |i: usize, q: DVec2, cell: Option<usize>, slot: &mut Hit| match cell
-            .and_then(|c| self.first_hit_in(g.list(c), q, plane))
-        {
-            Some(hit) => *slot = hit,
-            None => missed.push(i),
+        let mut cast = |i: usize, q: DVec2, cell: Option<usize>, slot: &mut MaybeUninit<Hit>| {
+            let hit = cell.and_then(|c| self.first_hit_in(g.list(c), q, plane));
+            if hit.is_none() {
+                missed.push(i);
+            }
+            slot.write(hit.unwrap_or(Hit::UNSET));
         };
         if !ask_ahead {
             points.iter().zip(hits).enumerate().for_each(|(i, (q, slot))| cast(i, *q, g.cell_number_at(*q), slot));
@@ -634,11 +675,11 @@ mod tests {
             (0..200).map(|i| DVec2::new(-2.0 + 0.1 * i as f64, 8.0 + (i as f64 * 0.3).sin() * 9.0)).collect();
         // Each way, and with the corners' plane points picked as well as worked out from the frame.
         for (ask_ahead, picked) in [(false, false), (true, false), (false, true), (true, true)] {
-            let mut hits = vec![Hit::UNSET; path.len()];
-            let missed = match picked {
-                true => index.cast_path(&path, &mut hits, ask_ahead, StraightDown),
-                false => index.cast_path(&path, &mut hits, ask_ahead, index.frame),
-            };
+            let mut hits = Vec::new();
+            let missed = index.cast_into_spare(&path, &mut hits, |points, slots| match picked {
+                true => index.cast_path(points, slots, ask_ahead, StraightDown),
+                false => index.cast_path(points, slots, ask_ahead, index.frame),
+            });
             assert!(!missed.is_empty() && missed.len() < path.len());
             for (i, (q, hit)) in path.iter().zip(&hits).enumerate() {
                 match index.first_hit(*q) {

@@ -1,8 +1,8 @@
 use super::subdivide::{subdivide, subdivided_len};
+use crate::mesh::index::CHUNK;
 use crate::mesh::{Hit, PlanarIndex};
 use crate::pattern::Path2;
 use glam::DVec2;
-use rayon::prelude::*;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ProjectionError {
@@ -25,9 +25,6 @@ pub enum ProjectionError {
 
 /// Points cast together: enough to keep both cores busy, few enough to hold their hits lightly.
 const BATCH: usize = 1 << 16;
-
-/// Points one core casts in turn, asking memory ahead along the path.
-const CHUNK: usize = 4096;
 
 /// Far beyond any print (an order-12 Hilbert curve has 16.8M vertices), and still within memory.
 pub const MAX_POINTS: usize = 100_000_000;
@@ -133,18 +130,9 @@ fn cast_into_runs(
     run: &mut Vec<Hit>,
 ) {
     // Cast straight into the run (its memory reserved for the path): most batches lie within
-    // one path and all hit, and then their hits are already where they belong. The slots are
-    // filled on every core, since for a run too small for huge pages (see `reserve_run`)
-    // filling them is where its fresh pages are faulted in (two cores, 1M triangles, before
-    // huge pages: 13.4 → 17.9 M points/s).
+    // one path and all hit, and then their hits are already where they belong.
     let start = run.len();
-    run.par_extend(rayon::iter::repeat_n(Hit::UNSET, points.len()));
-    let missed: Vec<usize> = run[start..]
-        .par_chunks_mut(CHUNK)
-        .zip(points.par_chunks(CHUNK))
-        .enumerate()
-        .flat_map_iter(|(k, (hits, points))| index.first_hits(points, hits).into_iter().map(move |i| k * CHUNK + i))
-        .collect();
+    let missed = index.cast_onto(points, run);
     if missed.is_empty() && path_ends.iter().all(|&end| end == points.len()) {
         if !path_ends.is_empty() {
             close_run(&mut projection.runs, run);
