@@ -20,7 +20,8 @@ use std::mem::MaybeUninit;
 /// Where a ray met the mesh: a small named struct rather than a tuple.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hit {
-    /// On the triangle, in the mesh's coordinates (barycentric in f64, so within rounding of it).
+    /// On the triangle, in the mesh's coordinates (barycentric in f64, so within rounding of it;
+    /// straight down, its x and y are the ray's own).
     pub point: DVec3,
     /// The face's unit normal, turned to face the incoming ray (so it points out of a top surface
     /// whatever the STL's winding). Not interpolated: a facet mesh has no other true normal.
@@ -114,6 +115,12 @@ struct Level {
 /// takes a third of the arithmetic out of a containment test (1M triangles: 68 → 63 ns a ray).
 trait ToPlane: Copy {
     fn to_plane(self, p: DVec3) -> DVec2;
+
+    /// The point of the facet with `corners` weighted `w` (summing to `sum`), the ray through
+    /// plane point `q` meeting it.
+    fn lift(self, _q: DVec2, corners: [DVec3; 3], w: DVec3, sum: f64) -> DVec3 {
+        (corners[0] * w.x + corners[1] * w.y + corners[2] * w.z) / sum
+    }
 }
 
 impl ToPlane for Frame {
@@ -130,6 +137,12 @@ struct StraightDown;
 impl ToPlane for StraightDown {
     fn to_plane(self, p: DVec3) -> DVec2 {
         p.truncate()
+    }
+
+    /// The ray's own x and y, and the weighted height: the height as the general form gives it,
+    /// with x and y exact rather than within rounding of the ray.
+    fn lift(self, q: DVec2, corners: [DVec3; 3], w: DVec3, sum: f64) -> DVec3 {
+        q.extend((corners[0].z * w.x + corners[1].z * w.y + corners[2].z * w.z) / sum)
     }
 }
 
@@ -155,9 +168,7 @@ fn point_on(flat: &Flat, q: DVec2, plane: impl ToPlane) -> Option<DVec3> {
     if wc < 0.0 {
         return None;
     }
-    let [pa, pb, pc] = corners;
-    let sum = wa + wb + wc;
-    Some((pa * wa + pb * wb + pc * wc) / sum)
+    Some(plane.lift(q, corners, DVec3::new(wa, wb, wc), wa + wb + wc))
 }
 
 fn coord(p: DVec2) -> Coord<f64> {
@@ -188,7 +199,16 @@ impl PlanarIndex {
 
     /// The first surface met by the ray through plane point `q`, or `None` where it misses.
     pub fn first_hit(&self, q: DVec2) -> Option<Hit> {
-        self.first_hit_in(self.grid.cell_at(q)?, q, self.frame)
+        let list = self.grid.cell_at(q)?;
+        match self.straight_down() {
+            true => self.first_hit_in(list, q, StraightDown),
+            false => self.first_hit_in(list, q, self.frame),
+        }
+    }
+
+    /// Whether the rays run along −Z, whose plane points [`StraightDown`] picks.
+    fn straight_down(&self) -> bool {
+        (self.frame.u, self.frame.v) == (DVec3::X, DVec3::Y)
     }
 
     /// The first hit among the triangles of `list`, the cell holding `q`.
@@ -256,10 +276,9 @@ impl PlanarIndex {
     /// than it saves (100k: 62 → 79 ns), so the points are simply cast in turn.
     fn first_hits(&self, points: &[DVec2], hits: &mut [MaybeUninit<Hit>]) -> Vec<usize> {
         let ask_ahead = self.flat.len() >= PREFETCH_FROM;
-        if (self.frame.u, self.frame.v) == (DVec3::X, DVec3::Y) {
-            self.cast_path(points, hits, ask_ahead, StraightDown)
-        } else {
-            self.cast_path(points, hits, ask_ahead, self.frame)
+        match self.straight_down() {
+            true => self.cast_path(points, hits, ask_ahead, StraightDown),
+            false => self.cast_path(points, hits, ask_ahead, self.frame),
         }
     }
 
@@ -673,7 +692,8 @@ mod tests {
         // A path in and out of the grid, longer than the look-ahead.
         let path: Vec<DVec2> =
             (0..200).map(|i| DVec2::new(-2.0 + 0.1 * i as f64, 8.0 + (i as f64 * 0.3).sin() * 9.0)).collect();
-        // Each way, and with the corners' plane points picked as well as worked out from the frame.
+        // Each way, and with the corners' plane points picked as well as worked out from the frame
+        // (which then place the hit's x and y within rounding of the ray, not on it).
         for (ask_ahead, picked) in [(false, false), (true, false), (false, true), (true, true)] {
             let mut hits = Vec::new();
             let missed = index.cast_into_spare(&path, &mut hits, |points, slots| match picked {
@@ -683,7 +703,15 @@ mod tests {
             assert!(!missed.is_empty() && missed.len() < path.len());
             for (i, (q, hit)) in path.iter().zip(&hits).enumerate() {
                 match index.first_hit(*q) {
-                    Some(expected) => assert!(*hit == expected && !missed.contains(&i), "{ask_ahead} {picked}"),
+                    Some(expected) if picked => {
+                        assert!(*hit == expected && !missed.contains(&i), "{ask_ahead}");
+                        assert_eq!(hit.point.truncate(), *q, "straight down, a hit lies on its ray");
+                    }
+                    Some(expected) => {
+                        let off = (hit.point - expected.point).abs().max_element();
+                        assert!(off < 1e-12 && hit.normal == expected.normal && hit.triangle == expected.triangle);
+                        assert!(!missed.contains(&i), "{ask_ahead}");
+                    }
                     None => assert!(hit.triangle == u32::MAX && missed.contains(&i), "{ask_ahead} {picked}"),
                 }
             }
