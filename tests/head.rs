@@ -129,6 +129,14 @@ fn the_preview_marks_collisions_red_exactly_where_the_report_puts_them() {
         .unwrap();
     assert_eq!(out.status.code(), Some(1), "refused, but the preview and the report are written to show why");
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_path).unwrap()).unwrap();
+    // The stages run before the refusal are timed, the head's checks and the preview among them.
+    let time = |k: &str| report["timings"][k].as_f64().unwrap();
+    assert!(
+        time("read_gcode_s") > 0.0 && time("head_s") > 0.0 && time("project_s") > time("head_s"),
+        "{}",
+        report["timings"]
+    );
+    assert!(time("total_s") >= time("project_s") && time("write_s") == 0.0, "{}", report["timings"]);
     let (width, height, rgb) = pixels(&png_path);
     assert_eq!((width, height), (1400, 800));
     let map = &report["preview"];

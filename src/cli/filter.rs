@@ -381,8 +381,12 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         preview::write(path, &scene, &mut report)?;
     }
     if let Some(refusal) = refusal {
-        // The report holds the full list the message points to: a refused job still writes it.
+        // The report holds the full list the message points to: a refused job still writes it,
+        // with the time its stages took up to the refusal.
         if let Some(path) = &p.report {
+            laps.lap(&mut t.project_s);
+            t.total_s = started.elapsed().as_secs_f64();
+            report.timings = t;
             write_output(Some(path), |w| w.write_all(report.to_json().as_bytes()))?;
         }
         return Err(refusal);
