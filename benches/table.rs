@@ -77,14 +77,15 @@ fn main() {
             assert_eq!(p.missed, 0, "every point is over the saddle");
         };
         let mut hits = Vec::with_capacity(path.len());
+        // Medians of five: on this project's virtual machine single runs move by a third.
         let rays1 = one_core(|| {
-            median_secs(3, || {
+            median_secs(5, || {
                 hits.clear();
                 assert!(index.cast_onto(&path, &mut hits).is_empty())
             })
         });
-        let ordered1 = one_core(|| median_secs(3, || cast(&path_job)));
-        let ordered2 = median_secs(3, || cast(&path_job));
+        let ordered1 = one_core(|| median_secs(5, || cast(&path_job)));
+        let ordered2 = median_secs(5, || cast(&path_job));
         let random1 = one_core(|| median_secs(3, || cast(&random_job)));
         let goal = if target == 1_000_000 {
             "≥ 20 M/s"
