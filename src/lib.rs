@@ -9,6 +9,7 @@
 
 pub mod cli;
 pub mod error;
+mod fixed;
 pub mod gcode;
 mod huge_pages;
 pub mod mesh;

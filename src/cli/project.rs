@@ -6,10 +6,11 @@ use super::inputs::{parse_patterns, read_mesh};
 use super::output::write_output;
 use super::report::{Laps, Report, Timings};
 use crate::Error;
-use crate::mesh::{Frame, PlanarIndex};
+use crate::fixed::push_fixed;
+use crate::mesh::{Frame, Hit, PlanarIndex};
 use crate::pattern::Footprint;
 use glam::DVec2;
-use std::fmt::Write as _;
+use rayon::prelude::*;
 use std::time::Instant;
 
 pub fn run(args: &ProjectArgs) -> Result<(), Error> {
@@ -37,15 +38,21 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
     report.offset_source = "none";
     laps.lap(&mut t.project_s);
     // Formatting is writing: on a million points it took most of the time once counted as
-    // projecting (0.6 s of the 0.65 s then reported).
-    let mut csv = String::from("path,x,y,z,nx,ny,nz\n");
-    for (path, run) in runs.iter().enumerate() {
-        for hit in run {
-            let (q, n) = (hit.point, hit.normal);
-            let _ = writeln!(csv, "{path},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", q.x, q.y, q.z, n.x, n.y, n.z);
-        }
-    }
-    write_output(p.output.as_deref(), |w| w.write_all(csv.as_bytes()))?;
+    // projecting (0.6 s of the 0.65 s then reported). A run's points are formatted a block at a
+    // time on every core, by integers rather than std's exact formatting, and written in order
+    // (a million points: 0.51–0.74 s of writing before, 0.12–0.21 s).
+    let blocks: Vec<String> = runs
+        .iter()
+        .enumerate()
+        .flat_map(|(path, run)| run.chunks(CSV_BLOCK).map(move |hits| (path, hits)))
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|(path, hits)| csv_rows(path, hits))
+        .collect();
+    write_output(p.output.as_deref(), |w| {
+        w.write_all(b"path,x,y,z,nx,ny,nz\n")?;
+        blocks.iter().try_for_each(|block| w.write_all(block.as_bytes()))
+    })?;
     laps.lap(&mut t.write_s);
     t.total_s = started.elapsed().as_secs_f64();
     report.timings = t;
@@ -53,4 +60,23 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
         write_output(Some(path), |w| w.write_all(report.to_json().as_bytes()))?;
     }
     Ok(())
+}
+
+/// Points formatted together: a block is about 4 MB of text.
+const CSV_BLOCK: usize = 1 << 16;
+
+/// The CSV rows of `hits`, all on path `path`: x,y,z and the normal with 6 decimals each.
+fn csv_rows(path: usize, hits: &[Hit]) -> String {
+    let mut csv = String::with_capacity(hits.len() * 64);
+    let mut number = itoa::Buffer::new();
+    let path = number.format(path);
+    for hit in hits {
+        csv.push_str(path);
+        for value in [hit.point.to_array(), hit.normal.to_array()].as_flattened() {
+            csv.push(',');
+            push_fixed(&mut csv, *value, 6);
+        }
+        csv.push('\n');
+    }
+    csv
 }

@@ -3,8 +3,8 @@
 
 use super::machine::MachineState;
 use super::mandrel::Retraction;
+use crate::fixed::push_fixed;
 use glam::DVec3;
-use std::fmt::Write as _;
 
 /// How the new moves extrude and retract.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,44 +23,6 @@ pub struct GcodeWriter {
     feed: f64,
     /// Estimated seconds spent on the moves written so far.
     seconds: f64,
-}
-
-/// Fixed decimals, and never `-0.000`: std's exact formatting, the reference for [`push_fixed`].
-fn fixed(value: f64, decimals: usize) -> String {
-    let text = format!("{value:.decimals$}");
-    if text.starts_with('-') && text[1..].bytes().all(|b| b == b'0' || b == b'.') {
-        text[1..].to_string()
-    } else {
-        text
-    }
-}
-
-/// Appends what [`fixed`] gives, for up to 5 decimals, from integers: std's exact formatting took
-/// 600 ns a written move (four numbers), most of the writing. The digits are the value scaled and
-/// rounded to an integer. That is the exact value's rounding: below 2^52 every half is a double,
-/// and rounding the product to a double never carries it across one, only onto it; a product
-/// that lands on a half, and values too large for this, are left to std.
-fn push_fixed(out: &mut String, value: f64, decimals: usize) {
-    const SCALE: [f64; 6] = [1.0, 10.0, 100.0, 1e3, 1e4, 1e5];
-    const UNIT: [u64; 6] = [1, 10, 100, 1_000, 10_000, 100_000];
-    let scaled = value * SCALE[decimals];
-    if scaled.abs() < 1e15 {
-        let whole = scaled as i64; // toward zero
-        let fraction = (scaled - whole as f64).abs(); // exact at these magnitudes
-        if fraction != 0.5 {
-            let magnitude = whole.unsigned_abs() + u64::from(fraction > 0.5);
-            if magnitude > 0 && scaled < 0.0 {
-                out.push('-');
-            }
-            let unit = UNIT[decimals];
-            let _ = write!(out, "{}", magnitude / unit);
-            if decimals > 0 {
-                let _ = write!(out, ".{:0width$}", magnitude % unit, width = decimals);
-            }
-            return;
-        }
-    }
-    out.push_str(&fixed(value, decimals));
 }
 
 impl GcodeWriter {
@@ -189,40 +151,5 @@ impl GcodeWriter {
 
     pub fn into_text(self) -> String {
         self.text
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    use proptest::prelude::*;
-
-    fn pushed(value: f64, decimals: usize) -> String {
-        let mut out = String::new();
-        push_fixed(&mut out, value, decimals);
-        out
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(20_000))]
-
-        /// The integer way writes what std's exact formatting writes: on any value, and on the
-        /// values nearest the halves where rounding turns (k + ½ units, a few ulps either side).
-        #[test]
-        fn fixed_decimals_from_integers_are_std_s(value in prop_oneof![any::<f64>(), -1e7f64..1e7, -2.0f64..2.0], k in -10_000_000i64..10_000_000, ulps in -3i64..=3, decimals in 0usize..=5) {
-            prop_assert_eq!(pushed(value, decimals), fixed(value, decimals));
-            let half = (k as f64 + 0.5) / [1.0, 10.0, 100.0, 1e3, 1e4, 1e5][decimals];
-            let near = f64::from_bits((half.to_bits() as i64 + ulps) as u64);
-            prop_assert_eq!(pushed(near, decimals), fixed(near, decimals), "{:e}", near);
-        }
-    }
-
-    #[test]
-    fn numbers_have_fixed_decimals_and_no_negative_zero() {
-        assert_eq!(fixed(1.0, 3), "1.000");
-        assert_eq!(fixed(-0.0001, 3), "0.000");
-        assert_eq!(fixed(-1.23456789, 5), "-1.23457");
-        assert_eq!(fixed(1500.0, 0), "1500");
     }
 }
