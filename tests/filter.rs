@@ -241,26 +241,34 @@ fn the_report_and_verbose_line_split_the_time_into_stages() {
     let stl = repo(SADDLE_STL);
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("r.json");
-    let out = conformal()
-        .args(["-v", "--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20", "--report"])
-        .arg(&report)
-        .arg(repo(SADDLE_GCODE))
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let line = String::from_utf8(out.stderr).unwrap();
-    let stages = ["read G-code", "read mesh", "build index", "place", "project", "emit", "write", "total"];
-    assert!(stages.iter().all(|s| line.contains(&format!("{s} "))) && line.lines().count() == 1, "{line}");
-    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
-    let t = &r["timings"];
-    let keys = ["read_gcode_s", "read_mesh_s", "build_index_s", "place_s", "project_s", "emit_s", "write_s"];
-    let s = |k: &str| t[k].as_f64().unwrap();
-    // The mesh is read and indexed while the G-code is read: the longer of the two counts.
-    let reading = s("read_gcode_s").max(s("read_mesh_s") + s("build_index_s"));
-    let sum = reading + ["place_s", "project_s", "emit_s", "write_s"].iter().map(|k| s(k)).sum::<f64>();
-    let total = s("total_s");
-    assert!(keys.iter().all(|k| s(k) > 0.0), "{t}");
-    assert!(sum <= total && sum > 0.9 * total, "the stages account for the run: {sum} of {total}");
+    // The share of a 15 ms run between the stages' clocks is a fraction of a millisecond, unless
+    // the machine takes a core away in it (seen once in many runs of the whole suite on two
+    // cores): three tries, every one accounted for in full, one of them within a tenth.
+    let shares: Vec<f64> = (0..3)
+        .map(|_| {
+            let out = conformal()
+                .args(["-v", "--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20", "--report"])
+                .arg(&report)
+                .arg(repo(SADDLE_GCODE))
+                .output()
+                .unwrap();
+            assert!(out.status.success());
+            let line = String::from_utf8(out.stderr).unwrap();
+            let stages = ["read G-code", "read mesh", "build index", "place", "project", "emit", "write", "total"];
+            assert!(stages.iter().all(|s| line.contains(&format!("{s} "))) && line.lines().count() == 1, "{line}");
+            let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+            let t = &r["timings"];
+            let keys = ["read_gcode_s", "read_mesh_s", "build_index_s", "place_s", "project_s", "emit_s", "write_s"];
+            let s = |k: &str| t[k].as_f64().unwrap();
+            assert!(keys.iter().all(|k| s(k) > 0.0), "{t}");
+            // The mesh is read and indexed while the G-code is read: the longer of the two counts.
+            let reading = s("read_gcode_s").max(s("read_mesh_s") + s("build_index_s"));
+            let sum = reading + ["place_s", "project_s", "emit_s", "write_s"].iter().map(|k| s(k)).sum::<f64>();
+            assert!(sum <= s("total_s"), "{t}");
+            sum / s("total_s")
+        })
+        .collect();
+    assert!(shares.iter().any(|&share| share > 0.9), "the stages account for the run: {shares:?}");
 }
 
 #[test]
