@@ -380,11 +380,11 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         let scene = Scene { index: &index, frame: &frame, offset, layers: &layers, max_slope_deg: max_slope };
         preview::write(path, &scene, &mut report)?;
     }
+    laps.lap(&mut t.project_s);
     if let Some(refusal) = refusal {
         // The report holds the full list the message points to: a refused job still writes it,
         // with the time its stages took up to the refusal.
         if let Some(path) = &p.report {
-            laps.lap(&mut t.project_s);
             t.total_s = started.elapsed().as_secs_f64();
             report.timings = t;
             write_output(Some(path), |w| w.write_all(report.to_json().as_bytes()))?;
@@ -392,7 +392,6 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         return Err(refusal);
     }
     let bed = args.bed.map(|size| Bed::new(size.to_array(), false, "--bed")).or(mandrel.bed());
-    laps.lap(&mut t.project_s);
     if let Some(bed) = bed {
         let travel_z = highest + TRAVEL_CLEARANCE_MM;
         let outside = layers
