@@ -54,8 +54,9 @@ struct Flat {
     /// The box of the projected corners, rounded outward to f32: most candidates fail it.
     lo: Vec2,
     hi: Vec2,
-    /// The least depth of its corners, rounded down: a cell's records are sorted by it, so a
-    /// query stops at the first one that lies wholly behind a hit already found.
+    /// Below the least depth of any point of it a query works out (its corners' least, less their
+    /// rounding), in f32 rounded down: a cell's records are sorted by it, so a query stops at the
+    /// first one that lies wholly behind a hit already found.
     min_depth: f32,
     /// Its index in [`Mesh::triangles`].
     triangle: u32,
@@ -611,6 +612,11 @@ impl Flat {
         let (lo, hi) = plane_box(&plane);
         let area = orient2d(coord(plane[0]), coord(plane[1]), coord(plane[2]));
         let min_depth = points.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
+        // A hit's depth is worked out in f64 from weighted corners, so it may come out a few
+        // roundings below the least corner's: the bound sits below those too, or a query could
+        // stop before a facet that ties with its hit (and the tie would not go to the lower number).
+        let size = points.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max);
+        let min_depth = min_depth - 64.0 * f64::EPSILON * size;
         Flat {
             facet: *t,
             lo: Vec2::new(at_or_below(lo.x), at_or_below(lo.y)),
@@ -716,6 +722,32 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_tie_goes_to_the_lower_triangle_whatever_the_rounding() {
+        // Two facets meeting along the diagonal at z = 10: on it, either may work out a height a
+        // rounding above 10, below the 10 of its least deep corner. The second, rising to 12,
+        // is filed first; the first must still be asked whenever it may tie.
+        let flat = Triangle([Vec3::new(0.0, 0.0, 10.0), Vec3::new(1.0, 0.0, 10.0), Vec3::new(1.0, 1.0, 10.0)]);
+        let rising = Triangle([Vec3::new(0.0, 0.0, 10.0), Vec3::new(1.0, 1.0, 10.0), Vec3::new(0.0, 1.0, 12.0)]);
+        let mesh = Mesh { triangles: vec![flat, rising], degenerate_dropped: 0 };
+        let index = PlanarIndex::build(&mesh, down());
+        let mut ties = 0;
+        for i in 1..2000 {
+            let t = i as f64 / 2000.0 * 0.987654321;
+            let q = DVec2::new(t, t);
+            // Both facets, each asked alone: the least deep, and on a tie the lower number.
+            let each: Vec<(f64, u32)> = index
+                .flat
+                .iter()
+                .filter_map(|f| point_on(f, q, StraightDown).map(|p| (index.frame.depth(p), f.triangle)))
+                .collect();
+            let expected = each.iter().copied().min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))).unwrap();
+            ties += usize::from(each.len() == 2 && each[0].0 == each[1].0);
+            assert_eq!(index.first_hit(q).unwrap().triangle, expected.1, "at {q}: {each:?}");
+        }
+        assert!(ties > 0);
     }
 
     #[test]
