@@ -44,6 +44,25 @@ fn mesh_stages(c: &mut Criterion) {
     group.finish();
 }
 
+/// Drawing a pattern is part of a projection's stage: a million-point Hilbert curve, and a Koch
+/// curve turning by 60° (whose steps are not whole numbers), each drawn and placed.
+fn pattern_stages(c: &mut Criterion) {
+    let footprint = conformal::pattern::Footprint { min: glam::DVec2::splat(-15.0), max: glam::DVec2::splat(15.0) };
+    let frame = Frame::new(DVec3::NEG_Z).unwrap();
+    let mut group = c.benchmark_group("patterns, drawn and placed");
+    group.sample_size(20);
+    for (name, spec) in [
+        ("hilbert, order 10", "hilbert:order=10,size=28,center=0,0"),
+        ("koch, 60°, 9 iterations", "lsystem:axiom=F,rules=F->F+F--F+F,angle=60,iterations=9,size=28,center=0,0"),
+    ] {
+        let pattern = conformal::pattern::Pattern::parse(spec).unwrap();
+        let points: usize = pattern.paths(&footprint, &frame, 0.0).unwrap().iter().map(Vec::len).sum();
+        group.throughput(Throughput::Elements(points as u64));
+        group.bench_function(name, |b| b.iter(|| pattern.paths(&footprint, &frame, 0.0).unwrap()));
+    }
+    group.finish();
+}
+
 fn gcode_stages(c: &mut Criterion) {
     let gcode = big_gcode(10_000_000);
     let mesh =
@@ -92,5 +111,5 @@ fn gcode_stages(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, mesh_stages, gcode_stages);
+criterion_group!(benches, mesh_stages, pattern_stages, gcode_stages);
 criterion_main!(benches);

@@ -154,10 +154,16 @@ impl LSystem {
         for (c, &i) in &numbered {
             bodies[i] = read(&self.rules[c]);
         }
-        let mut turtle =
-            Turtle { at: DVec2::ZERO, heading: Heading::default(), saved: Vec::new(), paths: Vec::new(), path: vec![] };
+        let mut turtle = Turtle {
+            at: DVec2::ZERO,
+            heading: Heading::default(),
+            compass: Compass::new(self.angle_deg),
+            saved: Vec::new(),
+            paths: Vec::new(),
+            path: vec![],
+        };
         for symbol in read(&self.axiom) {
-            expand(&bodies, symbol, self.iterations, &mut turtle, self.angle_deg);
+            expand(&bodies, symbol, self.iterations, &mut turtle);
         }
         turtle.finish_path();
         turtle.paths
@@ -198,10 +204,10 @@ impl Act {
     }
 }
 
-fn expand(bodies: &[Vec<Symbol>], symbol: Symbol, depth: u32, turtle: &mut Turtle, angle_deg: f64) {
+fn expand(bodies: &[Vec<Symbol>], symbol: Symbol, depth: u32, turtle: &mut Turtle) {
     match symbol.rule {
-        Some(rule) if depth > 0 => bodies[rule].iter().for_each(|&s| expand(bodies, s, depth - 1, turtle, angle_deg)),
-        _ => turtle.act(symbol.act, angle_deg),
+        Some(rule) if depth > 0 => bodies[rule].iter().for_each(|&s| expand(bodies, s, depth - 1, turtle)),
+        _ => turtle.act(symbol.act),
     }
 }
 
@@ -263,6 +269,7 @@ impl Heading {
 struct Turtle {
     at: DVec2,
     heading: Heading,
+    compass: Compass,
     saved: Vec<(DVec2, Heading)>,
     paths: Vec<Path2>,
     path: Path2,
@@ -280,10 +287,54 @@ fn unit(degrees: f64) -> DVec2 {
     }
 }
 
+/// The step for each heading. Where `parts` turns make the circle and every heading's degrees
+/// come out exact (the angle a multiple of 2^-20 degrees, as 90, 60, 45 or 22.5 are), the
+/// headings repeat every `parts` turns, so their steps are worked out once, by the same function,
+/// and the turn count is kept below `parts`: a step is then read, not computed (its `rem_euclid`
+/// is a library call on baseline x86-64, and was most of drawing a Hilbert curve).
+struct Compass {
+    angle_deg: f64,
+    parts: Option<i64>,
+    /// Per `about`, then per turn count.
+    steps: [Vec<DVec2>; 2],
+}
+
+impl Compass {
+    fn new(angle_deg: f64) -> Self {
+        let parts = 360.0 / angle_deg;
+        let exact = parts.fract() == 0.0
+            && (1.0..=4096.0).contains(&parts)
+            && parts * angle_deg == 360.0
+            && (angle_deg * 1048576.0).fract() == 0.0;
+        let parts = exact.then_some(parts as i64);
+        let table = |about: bool| {
+            (0..parts.unwrap_or(0)).map(|turns| unit(Heading { turns, about }.degrees(angle_deg))).collect()
+        };
+        Compass { angle_deg, parts, steps: [table(false), table(true)] }
+    }
+
+    fn turn(&self, heading: &mut Heading, by: i64) {
+        heading.turns += by;
+        // A turn is one part either way, so one wrap keeps the count below `parts`.
+        match self.parts {
+            Some(parts) if heading.turns >= parts => heading.turns -= parts,
+            Some(parts) if heading.turns < 0 => heading.turns += parts,
+            _ => {}
+        }
+    }
+
+    fn step(&self, heading: Heading) -> DVec2 {
+        match self.parts {
+            Some(_) => self.steps[usize::from(heading.about)][heading.turns as usize],
+            None => unit(heading.degrees(self.angle_deg)),
+        }
+    }
+}
+
 impl Turtle {
-    fn act(&mut self, act: Act, angle_deg: f64) {
+    fn act(&mut self, act: Act) {
         match act {
-            Act::Turn(by) => self.heading.turns += by,
+            Act::Turn(by) => self.compass.turn(&mut self.heading, by),
             Act::About => self.heading.about = !self.heading.about,
             Act::Save => self.saved.push((self.at, self.heading)),
             Act::Restore => {
@@ -298,12 +349,12 @@ impl Turtle {
                 if self.path.is_empty() {
                     self.path.push(self.at);
                 }
-                self.at += unit(self.heading.degrees(angle_deg));
+                self.at += self.compass.step(self.heading);
                 self.path.push(self.at);
             }
             Act::Skip => {
                 self.finish_path();
-                self.at += unit(self.heading.degrees(angle_deg));
+                self.at += self.compass.step(self.heading);
             }
             Act::Nothing => {}
         }
@@ -380,6 +431,30 @@ mod tests {
         }
         small.axiom.chars().for_each(|c| visit(&small, c, small.iterations, &mut read));
         assert_eq!(small.cost().symbols, read);
+    }
+
+    #[test]
+    fn a_heading_read_from_the_table_is_the_step_worked_out() {
+        for angle in [90.0, 60.0, 45.0, 22.5, 120.0, 72.0, 0.5, 70.0, 360.0 / 7.0, 36.1] {
+            let compass = Compass::new(angle);
+            // The table serves angles that divide the circle exactly, and only those.
+            assert_eq!(compass.parts.is_some(), [90.0, 60.0, 45.0, 22.5, 120.0, 72.0, 0.5].contains(&angle), "{angle}");
+            let (mut kept, mut counted) = (Heading::default(), Heading::default());
+            let mut state = 0x2545f4914f6cdd1du64;
+            for i in 0..20_000 {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let by = if state.is_multiple_of(3) { 1 } else { -1 };
+                compass.turn(&mut kept, by);
+                counted.turns += by;
+                if i % 97 == 0 {
+                    kept.about = !kept.about;
+                    counted.about = kept.about;
+                }
+                assert_eq!(compass.step(kept), unit(counted.degrees(angle)), "{angle}° after {i} turns");
+            }
+        }
     }
 
     #[test]
