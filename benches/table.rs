@@ -110,7 +110,7 @@ fn main() {
                 let ours = path.len() as f64 / rays1;
                 let slipped = |hits: f64| path.len() - hits as usize;
                 baseline = format!(
-                    "Embree 3, one core: single rays {:.1} M rays/s, ours ×{:.2}; coherent 16-ray packets {:.1} M rays/s, ours ×{:.2}. of the rays, all over the mesh, Embree's missed {} and {}, ours none (asserted above)",
+                    "Embree 3, one core: single rays {:.1} M rays/s, ours ×{:.2}; coherent 16-ray packets {:.1} M rays/s, ours ×{:.2}; rays let through the mesh (all over it): Embree's {} and {}, ours none (asserted above)",
                     single / 1e6,
                     ours / single,
                     packets / 1e6,
