@@ -165,7 +165,7 @@ fn main() {
     let scan = one_core(|| median_secs(3, || drop(Mandrel::read(&gcode).unwrap())));
     row(&format!("G-code scan, {mb:.0} MB"), format!("{scan:.3} s = {:.0} MB/s", mb / scan), String::new(), "");
     let copy_to = dir.path().join("copy.gcode");
-    let cp = median_secs(5, || assert!(Command::new("cp").arg(&gcode_path).arg(&copy_to).status().unwrap().success()));
+    let cp = || assert!(Command::new("cp").arg(&gcode_path).arg(&copy_to).status().unwrap().success());
     let out = dir.path().join("out.gcode");
     let example_stl = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/saddle.stl");
     let filter_args = |stl: &Path| -> Vec<std::ffi::OsString> {
@@ -184,11 +184,27 @@ fn main() {
         let status = Command::new(binary).args(filter_args(stl)).status().unwrap();
         assert!(status.success());
     };
-    let filter = median_secs(5, || run(&example_stl));
+    // The copy and the filter in turn, seven times: on this project's virtual machine a whole
+    // phase of the host can slow one of two back-to-back medians and not the other.
+    let (mut copies, mut filters, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..7 {
+        let (copy, filter) = (median_secs(1, cp), median_secs(1, || run(&example_stl)));
+        copies.push(copy);
+        filters.push(filter);
+        ratios.push(filter / copy);
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (copy, filter, ratio) = (median(&mut copies), median(&mut filters), median(&mut ratios));
     row(
         &format!("the whole filter, {mb:.0} MB Cura G-code, small pattern"),
         format!("{filter:.3} s"),
-        format!("`cp` of the file: {cp:.3} s; ratio {:.2}", filter / cp),
+        format!(
+            "`cp` of the file: {copy:.3} s; ratio {ratio:.2} (the median of seven runs of each in turn, {:.2}–{:.2})",
+            ratios[0], ratios[6]
+        ),
         "≤ 2 × cp",
     );
     let mut args: Vec<std::ffi::OsString> = vec![binary.into()];
