@@ -184,29 +184,47 @@ fn main() {
         let status = Command::new(binary).args(filter_args(stl)).status().unwrap();
         assert!(status.success());
     };
-    // The copy and the filter in turn, seven times: on this project's virtual machine a whole
-    // phase of the host can slow one of two back-to-back medians and not the other.
-    let (mut copies, mut filters, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..7 {
-        let (copy, filter) = (median_secs(1, cp), median_secs(1, || run(&example_stl)));
-        copies.push(copy);
-        filters.push(filter);
-        ratios.push(filter / copy);
-    }
+    // The copy and the filter in turn, seven times each way: on this project's virtual machine a
+    // phase of the host can slow one of two back-to-back medians and not the other. Each way is
+    // a condition of the page cache: writing a new file, with the previous outputs removed and
+    // everything written back first (untimed), and writing over the previous output, which the
+    // kernel must drop (as an in-place post-processor does, and as a `cp` over a file does).
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    let (copy, filter, ratio) = (median(&mut copies), median(&mut filters), median(&mut ratios));
-    row(
-        &format!("the whole filter, {mb:.0} MB Cura G-code, small pattern"),
-        format!("{filter:.3} s"),
-        format!(
-            "`cp` of the file: {copy:.3} s; ratio {ratio:.2} (the median of seven runs of each in turn, {:.2}–{:.2})",
-            ratios[0], ratios[6]
-        ),
-        "≤ 2 × cp",
-    );
+    let fresh = || {
+        for old in [&copy_to, &out] {
+            let _ = std::fs::remove_file(old);
+        }
+        assert!(Command::new("sync").status().unwrap().success());
+    };
+    for (way, clear) in [("to a new file", true), ("over its previous output", false)] {
+        let (mut copies, mut filters, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..7 {
+            if clear {
+                fresh();
+            }
+            let copy = median_secs(1, cp);
+            if clear {
+                fresh();
+            }
+            let filter = median_secs(1, || run(&example_stl));
+            copies.push(copy);
+            filters.push(filter);
+            ratios.push(filter / copy);
+        }
+        let (copy, filter, ratio) = (median(&mut copies), median(&mut filters), median(&mut ratios));
+        row(
+            &format!("the whole filter, {mb:.0} MB Cura G-code, small pattern, {way}"),
+            format!("{filter:.3} s"),
+            format!(
+                "`cp` of the file, {way}: {copy:.3} s; ratio {ratio:.2} (the median of seven runs of each in turn, {:.2}–{:.2})",
+                ratios[0], ratios[6]
+            ),
+            "≤ 2 × cp",
+        );
+    }
     let mut args: Vec<std::ffi::OsString> = vec![binary.into()];
     args.extend(filter_args(&example_stl));
     let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
