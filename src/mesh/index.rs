@@ -578,25 +578,8 @@ fn bucket_sort<B: Iterator<Item = usize>>(
     use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
     let runs = rayon::current_num_threads().min(items / 65_536).max(1);
     let run = |k: usize| k * items / runs..(k + 1) * items / runs;
-    let mut places = vec![vec![0u32; buckets]; runs];
-    places.par_iter_mut().enumerate().for_each(|(k, counts)| {
-        for i in run(k) {
-            for b in buckets_of(i) {
-                counts[b] += 1;
-            }
-        }
-    });
-    let mut starts = vec![0u32; buckets + 1];
-    let mut next = 0u32;
-    for b in 0..buckets {
-        starts[b] = next;
-        for counts in &mut places {
-            (counts[b], next) = (next, next + counts[b]);
-        }
-    }
-    starts[buckets] = next;
-    let mut sorted = vec![0u32; next as usize];
-    // A run's items, each into its next place in each of its buckets, by `put(slot, item)`.
+    // A run's items, each into its next place in each of its buckets, by `put(slot, item)`:
+    // from zeros and putting nothing, the places end as the run's counts.
     fn file<B: Iterator<Item = usize>>(
         items: std::ops::Range<usize>,
         buckets_of: &impl Fn(usize) -> B,
@@ -610,6 +593,18 @@ fn bucket_sort<B: Iterator<Item = usize>>(
             }
         }
     }
+    let mut places = vec![vec![0u32; buckets]; runs];
+    places.par_iter_mut().enumerate().for_each(|(k, counts)| file(run(k), &buckets_of, counts, |_, _| {}));
+    let mut starts = vec![0u32; buckets + 1];
+    let mut next = 0u32;
+    for b in 0..buckets {
+        starts[b] = next;
+        for counts in &mut places {
+            (counts[b], next) = (next, next + counts[b]);
+        }
+    }
+    starts[buckets] = next;
+    let mut sorted = vec![0u32; next as usize];
     if let [place] = &mut places[..] {
         file(run(0), &buckets_of, place, |slot, i| sorted[slot] = i);
     } else {
