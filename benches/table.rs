@@ -17,16 +17,21 @@ use std::process::Command;
 use std::time::Instant;
 use support::*;
 
+/// How long one call of `f` takes, in seconds.
+fn secs(mut f: impl FnMut()) -> f64 {
+    let clock = Instant::now();
+    f();
+    clock.elapsed().as_secs_f64()
+}
+
+/// The middle of `values`, which it sorts.
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
 fn median_secs(runs: usize, mut f: impl FnMut()) -> f64 {
-    let mut times: Vec<f64> = (0..runs)
-        .map(|_| {
-            let clock = Instant::now();
-            f();
-            clock.elapsed().as_secs_f64()
-        })
-        .collect();
-    times.sort_by(f64::total_cmp);
-    times[runs / 2]
+    median(&mut (0..runs).map(|_| secs(&mut f)).collect::<Vec<_>>())
 }
 
 fn one_core<T: Send>(f: impl FnOnce() -> T + Send) -> T {
@@ -189,10 +194,6 @@ fn main() {
     // a condition of the page cache: writing a new file, with the previous outputs removed and
     // everything written back first (untimed), and writing over the previous output, which the
     // kernel must drop (as an in-place post-processor does, and as a `cp` over a file does).
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
     let fresh = || {
         for old in [&copy_to, &out] {
             let _ = std::fs::remove_file(old);
@@ -205,15 +206,16 @@ fn main() {
             if clear {
                 fresh();
             }
-            let copy = median_secs(1, cp);
+            let copy = secs(cp);
             if clear {
                 fresh();
             }
-            let filter = median_secs(1, || run(&example_stl));
+            let filter = secs(|| run(&example_stl));
             copies.push(copy);
             filters.push(filter);
             ratios.push(filter / copy);
         }
+        // The ratios sorted by their median, so the range is their ends.
         let (copy, filter, ratio) = (median(&mut copies), median(&mut filters), median(&mut ratios));
         row(
             &format!("the whole filter, {mb:.0} MB Cura G-code, small pattern, {way}"),
