@@ -12,6 +12,8 @@ use glam::DVec3;
 use std::collections::HashMap;
 use std::ops::Range;
 
+mod halves;
+
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum GcodeError {
     #[error("it is binary G-code (it starts with `GCDE`); export text G-code instead")]
@@ -204,11 +206,13 @@ fn duration_field(line: &Line, value: &[u8]) -> Option<HeaderField> {
 
 impl Mandrel {
     pub fn read(file: &[u8]) -> Result<Self, GcodeError> {
-        Self::read_skimming(file, true)
+        Self::read_as(file, true, halves::seam(file)).map(|(mandrel, _)| mandrel)
     }
 
-    /// `skim` false runs every line in full: the reference the fast path is tested against.
-    fn read_skimming(file: &[u8], skim: bool) -> Result<Self, GcodeError> {
+    /// The mandrel, and whether the layers from `seam` on were read on a second core and joined on
+    /// (rather than read again once the guess they started from proved wrong). `skim` false runs
+    /// every line in full, in one pass: the reference the fast paths are tested against.
+    fn read_as(file: &[u8], skim: bool, seam: Option<usize>) -> Result<(Self, bool), GcodeError> {
         if file.starts_with(b"GCDE") {
             return Err(GcodeError::Binary);
         }
@@ -218,25 +222,15 @@ impl Mandrel {
         // From the last layer marker on, every line is run in full: that is where the new layers go.
         let full_from = if skim { last_layer_marker(file) } else { 0 };
         let mut reader = Reader { full_from, ..Reader::default() };
-        let mut at = scan::text_start(file);
-        while at < file.len() {
-            crate::prefetch::stream(file, at);
-            if let Some(next) = reader.skim_run_at(file, at) {
-                at = next;
-                continue;
+        let start = scan::text_start(file);
+        let joined = match seam.filter(|_| skim) {
+            Some(seam) => reader.read_in_halves(file, start, seam),
+            None => {
+                reader.read(file, start..file.len(), skim);
+                false
             }
-            // The reference reads every line as text: words and all.
-            let quick = reader.skim_line_at(file, at).or_else(|| skim.then(|| reader.run_plain_line_at(file, at))?);
-            at = match quick {
-                Some(next) => next,
-                None => {
-                    let line = scan::line_at(file, at);
-                    reader.line(&line, file);
-                    line.end
-                }
-            };
-        }
-        reader.finish(file.len())
+        };
+        Ok((reader.finish(file.len())?, joined))
     }
 }
 
@@ -389,6 +383,29 @@ struct Reader<'f> {
 }
 
 impl<'f> Reader<'f> {
+    /// Reads the lines that start in `range`, which starts and ends at line starts. `skim` false
+    /// runs every line in full.
+    fn read(&mut self, file: &'f [u8], range: Range<usize>, skim: bool) {
+        let mut at = range.start;
+        while at < range.end {
+            crate::prefetch::stream(file, at);
+            if let Some(next) = self.skim_run_at(file, at) {
+                at = next;
+                continue;
+            }
+            // The reference reads every line as text: words and all.
+            let quick = self.skim_line_at(file, at).or_else(|| skim.then(|| self.run_plain_line_at(file, at))?);
+            at = match quick {
+                Some(next) => next,
+                None => {
+                    let line = scan::line_at(file, at);
+                    self.line(&line, file);
+                    line.end
+                }
+            };
+        }
+    }
+
     /// Brings the skimmed moves into the state.
     fn settle(&mut self) {
         if !self.deferred.pending {
@@ -501,7 +518,7 @@ impl<'f> Reader<'f> {
         }
         self.fan_off_at = None;
         self.settle();
-        self.run(|state| state.perform(b'G', if rapid { 0.0 } else { 1.0 }, &values));
+        self.run(at, |state| state.perform(b'G', if rapid { 0.0 } else { 1.0 }, &values));
         Some(at + past_ending(text, end))
     }
 
@@ -522,7 +539,7 @@ impl<'f> Reader<'f> {
             self.fan_off_at = if fan_off { self.fan_off_at.or(Some(line.start)) } else { None };
             if self.skim(line.start, code).is_none() {
                 self.settle();
-                self.code(code);
+                self.run(line.start, |state| state.execute(code));
             }
         }
     }
@@ -638,12 +655,9 @@ impl<'f> Reader<'f> {
         }
     }
 
-    fn code(&mut self, code: &[u8]) {
-        self.run(|state| state.execute(code));
-    }
-
-    /// Runs one command on the machine and keeps what the mandrel's reading needs of it.
-    fn run(&mut self, command: impl FnOnce(&mut MachineState) -> Action) {
+    /// Runs one command, of the line starting at `at`, on the machine and keeps what the mandrel's
+    /// reading needs of it.
+    fn run(&mut self, at: usize, command: impl FnOnce(&mut MachineState) -> Action) {
         let mut state = *self.state();
         match command(&mut state) {
             Action::Move(step) => {
@@ -651,16 +665,15 @@ impl<'f> Reader<'f> {
                     let length = -step.extruded;
                     self.retraction = Some(Retraction { length, feed: state.feed, firmware: false });
                 } else if step.lays_bead() && self.outer_wall && self.last_layer.is_some() {
-                    step.segments().for_each(|segment| self.outer_walls.push(segment));
+                    step.segments().for_each(|segment| self.outer_walls.push(segment, at));
                 }
                 if self.want_first_z && step.z_given {
                     self.first_layer_z = Some(state.position.z);
                     self.want_first_z = false;
                 }
             }
-            Action::FirmwareRetract => {
-                self.retraction.get_or_insert(Retraction { length: 0.0, feed: 0.0, firmware: true }).firmware = true;
-            }
+            // The last retraction is the file's; a firmware one has its length and speed in the firmware.
+            Action::FirmwareRetract => self.retraction = Some(Retraction { length: 0.0, feed: 0.0, firmware: true }),
             Action::FirmwareUnretract | Action::Other => {}
         }
         self.state = Some(state);
@@ -827,11 +840,13 @@ mod tests {
         #![proptest_config(ProptestConfig::with_cases(1000))]
 
         /// Runs, single skimmed lines and lines run from their words agree with reading every
-        /// line in full, across run ends in every position of a 64-byte block.
+        /// line in full, across run ends in every position of a 64-byte block; and so do the
+        /// layers from any marker on read apart, whether they are joined on or read again.
         #[test]
         fn skimming_reads_generated_files_as_running_them_in_full_does(
             layers in proptest::collection::vec(proptest::collection::vec(slicer_line(), 0..80), 1..6),
             crlf: bool,
+            seam_layer in 1usize..5,
         ) {
             let eol = if crlf { "\r\n" } else { "\n" };
             let mut file = format!(";FLAVOR:Marlin{eol};Layer height: 0.2{eol}G90{eol}M82{eol}");
@@ -840,13 +855,16 @@ mod tests {
                 lines.iter().for_each(|line| file.push_str(&format!("{line}{eol}")));
                 file.push_str(&format!(";TIME_ELAPSED:{n}{eol}"));
             }
-            let (skimmed, full) = (Mandrel::read_skimming(file.as_bytes(), true), Mandrel::read_skimming(file.as_bytes(), false));
+            let (skimmed, full) = (Mandrel::read_as(file.as_bytes(), true, None), Mandrel::read_as(file.as_bytes(), false, None));
             proptest::prop_assert!(skimmed == full, "{:?}\n{:?}", skimmed, full);
+            let seam = file.match_indices(";LAYER:").nth(seam_layer).map(|(i, _)| i);
+            let halves = Mandrel::read_as(file.as_bytes(), true, seam).map(|(mandrel, _)| mandrel);
+            proptest::prop_assert!(halves == full.map(|(mandrel, _)| mandrel), "read apart at {:?}", seam);
         }
     }
 
-    #[test]
-    fn skimming_reads_every_real_file_as_running_it_in_full_does() {
+    /// The slicers' files in the repository.
+    fn real_files() -> Vec<String> {
         let root = env!("CARGO_MANIFEST_DIR");
         let mut files = vec![format!("{root}/examples/saddle.gcode")];
         for entry in std::fs::read_dir(format!("{root}/tests/fixtures")).unwrap() {
@@ -856,9 +874,36 @@ mod tests {
             }
         }
         assert!(files.len() >= 8, "{files:?}");
-        for file in files {
+        files
+    }
+
+    /// With every layer marker as the seam, the layers after it read apart and joined on make
+    /// the mandrel that one pass makes; and the guess they start from holds at most seams of an
+    /// absolute-E slice, so the join is what happens.
+    #[test]
+    fn layers_read_apart_join_on_as_one_pass_reads_them() {
+        for file in real_files() {
             let bytes = std::fs::read(&file).unwrap();
-            let (skimmed, full) = (Mandrel::read_skimming(&bytes, true), Mandrel::read_skimming(&bytes, false));
+            let (whole, _) = Mandrel::read_as(&bytes, true, None).unwrap();
+            let seams: Vec<usize> = memchr::memmem::find_iter(&bytes, b"\n;LAYER").map(|i| i + 1).collect();
+            let mut joined = 0;
+            for &seam in &seams {
+                let (halves, was_joined) = Mandrel::read_as(&bytes, true, Some(seam)).unwrap();
+                assert!(halves == whole, "{file}: read apart at byte {seam}, the mandrel differs");
+                joined += usize::from(was_joined);
+            }
+            eprintln!("{file}: {joined} of {} seams joined", seams.len());
+            if file.ends_with("examples/saddle.gcode") {
+                assert!(joined * 4 >= seams.len() * 3, "{joined} of {} seams joined", seams.len());
+            }
+        }
+    }
+
+    #[test]
+    fn skimming_reads_every_real_file_as_running_it_in_full_does() {
+        for file in real_files() {
+            let bytes = std::fs::read(&file).unwrap();
+            let (skimmed, full) = (Mandrel::read_as(&bytes, true, None), Mandrel::read_as(&bytes, false, None));
             assert!(skimmed == full, "{file}: the skimmed reading differs from the full one");
         }
     }

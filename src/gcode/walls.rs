@@ -4,47 +4,82 @@
 
 use glam::DVec3;
 
-/// The sample is halved, every other segment dropped, when it reaches this many: it keeps
-/// between half of it and all of it, every `stride`-th segment of the print. Files with fewer
-/// segments keep them all.
+/// The sample is thinned, its windows doubled, when it reaches this many segments: it keeps
+/// between about half of it and all of it. Files with fewer wall lines keep them all.
 const MOST_KEPT: usize = 8192;
 
-#[derive(Debug, Clone, PartialEq)]
+/// The sample is the first wall line (all its segments: an arc has several) in each window of
+/// `2^window_bits` bytes of the file. Windows are where lines are, not how many came before, so
+/// two halves of a file read apart sample as the whole file read at once does: the first line of
+/// a doubled window is the first of its first non-empty half, which the finer sample holds.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct OuterWalls {
     /// The box around every wall point of the print, in G-code coordinates.
     pub bounds: Option<(DVec3, DVec3)>,
-    /// Every `stride`-th segment, in print order.
+    /// In print order.
     pub sample: Vec<[DVec3; 2]>,
+    /// Where the line of each sampled segment starts in the file.
+    lines: Vec<usize>,
     /// Segments seen.
     pub count: usize,
-    stride: usize,
-}
-
-impl Default for OuterWalls {
-    fn default() -> Self {
-        OuterWalls { bounds: None, sample: Vec::new(), count: 0, stride: 1 }
-    }
+    window_bits: u32,
 }
 
 impl OuterWalls {
-    pub fn push(&mut self, segment: [DVec3; 2]) {
+    /// A segment of the wall line that starts at byte `line` of the file.
+    pub fn push(&mut self, segment: [DVec3; 2], line: usize) {
         for p in segment {
             let (lo, hi) = self.bounds.get_or_insert((p, p));
             *lo = lo.min(p);
             *hi = hi.max(p);
         }
-        if self.count.is_multiple_of(self.stride) {
+        self.count += 1;
+        if self.keeps(self.lines.last().copied(), line) {
             self.sample.push(segment);
-            if self.sample.len() == MOST_KEPT {
-                let mut index = 0;
-                self.sample.retain(|_| {
-                    index += 1;
-                    index % 2 == 1
-                });
-                self.stride *= 2;
+            self.lines.push(line);
+            self.thin();
+        }
+    }
+
+    /// The walls of a file's later part, read apart, after these of its earlier part.
+    pub fn append(&mut self, later: OuterWalls) {
+        self.bounds = match (self.bounds, later.bounds) {
+            (Some((lo, hi)), Some((l, h))) => Some((lo.min(l), hi.max(h))),
+            (a, b) => a.or(b),
+        };
+        self.count += later.count;
+        self.window_bits = self.window_bits.max(later.window_bits);
+        self.sample.extend(later.sample);
+        self.lines.extend(later.lines);
+        self.rethin();
+        self.thin();
+    }
+
+    /// Whether a segment of the line at `line` joins a sample whose last line is `last`.
+    fn keeps(&self, last: Option<usize>, line: usize) -> bool {
+        last.is_none_or(|last| last == line || last >> self.window_bits != line >> self.window_bits)
+    }
+
+    /// Doubles the windows until the sample is under its bound.
+    fn thin(&mut self) {
+        while self.sample.len() >= MOST_KEPT {
+            self.window_bits += 1;
+            self.rethin();
+        }
+    }
+
+    /// Keeps the first line of each window, in place.
+    fn rethin(&mut self) {
+        let mut kept: usize = 0;
+        for i in 0..self.lines.len() {
+            if self.keeps(kept.checked_sub(1).map(|k| self.lines[k]), self.lines[i]) {
+                self.lines[kept] = self.lines[i];
+                self.sample[kept] = self.sample[i];
+                kept += 1;
             }
         }
-        self.count += 1;
+        self.lines.truncate(kept);
+        self.sample.truncate(kept);
     }
 }
 
@@ -52,19 +87,37 @@ impl OuterWalls {
 mod tests {
     use super::*;
 
+    fn walls(lines: std::ops::Range<usize>) -> OuterWalls {
+        let mut walls = OuterWalls::default();
+        for i in lines {
+            walls.push([at(i), at(i + 1)], 30 * i);
+        }
+        walls
+    }
+
+    fn at(i: usize) -> DVec3 {
+        DVec3::new(i as f64, 0.0, 0.0)
+    }
+
     #[test]
     fn the_sample_stays_small_even_and_the_bounds_whole() {
-        let mut walls = OuterWalls::default();
-        let at = |i: usize| DVec3::new(i as f64, 0.0, 0.0);
-        for i in 0..100_000 {
-            walls.push([at(i), at(i + 1)]);
-        }
+        let walls = walls(0..100_000);
         assert_eq!(walls.count, 100_000);
         assert_eq!(walls.bounds, Some((at(0), at(100_000))));
         assert!((MOST_KEPT / 2..MOST_KEPT).contains(&walls.sample.len()), "{}", walls.sample.len());
-        // Evenly spread: every stride-th segment from the first.
-        let stride = walls.stride;
-        assert!(walls.sample.iter().enumerate().all(|(k, s)| s[0] == at(k * stride)));
-        assert!(walls.sample.last().unwrap()[0].x > 100_000.0 - 2.0 * stride as f64);
+        // Evenly spread: the first line of every window, lines 30 bytes apart.
+        let lines_a_window = (1usize << walls.window_bits).div_ceil(30);
+        let gaps: Vec<f64> = walls.sample.windows(2).map(|w| w[1][0].x - w[0][0].x).collect();
+        assert!(gaps.iter().all(|g| (*g - lines_a_window as f64).abs() <= 1.0), "{gaps:?}");
+        assert!(walls.sample.last().unwrap()[0].x > 100_000.0 - 2.0 * lines_a_window as f64);
+    }
+
+    #[test]
+    fn halves_sampled_apart_append_to_the_whole_sample() {
+        for split in [0, 1, 5_000, 33_333, 70_001, 99_999, 100_000] {
+            let mut first = walls(0..split);
+            first.append(walls(split..100_000));
+            assert_eq!(first, walls(0..100_000), "split at line {split}");
+        }
     }
 }

@@ -1,0 +1,155 @@
+//! A big file's later layers read on a second core, and joined on to the earlier ones exactly.
+//!
+//! The later half's reader must start from the machine as the earlier half leaves it, which only
+//! the earlier half knows. It starts instead from a guess: what reading the last few layers before
+//! the seam, from nothing, arrives at. Slicers restate everything that matters in every layer
+//! (absolute positions and E, feed rates, retractions), so the guess is nearly always the truth.
+//! Once both halves are read, the guess is compared with what the earlier half really left: when
+//! they agree, the later half's reading is the one a single pass makes, and it is joined on; when
+//! not (relative E, say), the later layers are read again, in turn.
+
+use super::{Reader, first_layer_marker, last_layer_marker, scan};
+
+/// Files smaller than this are read in one pass: a second core would save less than it costs.
+const SPLIT_BYTES: usize = 8 << 20;
+
+/// How far before the seam the guess starts reading: a few layers of any real print.
+const GUESS_BYTES: usize = 64 << 10;
+
+/// Where a file big enough is split: the layer marker nearest after the middle of its layers, if
+/// there is a core to read the later half on. `None` means one pass.
+pub(super) fn seam(file: &[u8]) -> Option<usize> {
+    if file.len() < SPLIT_BYTES || rayon::current_num_threads() < 2 {
+        return None;
+    }
+    let first = first_layer_marker(file)? + 1;
+    let middle = first + (last_layer_marker(file) + 1).saturating_sub(first) / 2;
+    let from = middle.saturating_sub(1);
+    let i = memchr::memmem::find_iter(&file[from..], b"\n;LAYER")
+        .map(|i| from + i + 1)
+        .find(|line| opens_a_layer(file, *line))?;
+    Some(i)
+}
+
+/// Whether the reader opens a layer at the line starting at `at`: the seam and the last layer's
+/// marker must, so that the later half begins, and the earlier half ends, where a single pass
+/// turns a layer.
+fn opens_a_layer(file: &[u8], at: usize) -> bool {
+    let text = scan::line_at(file, at).text;
+    text.starts_with(b";LAYER_CHANGE")
+        || text
+            .strip_prefix(b";LAYER:")
+            .is_some_and(|n| std::str::from_utf8(n).is_ok_and(|n| n.trim().parse::<i64>().is_ok()))
+}
+
+/// What a reader carries from line to line that changes what later lines mean or make.
+#[derive(Clone, PartialEq)]
+pub(super) struct Carried {
+    state: Option<super::MachineState>,
+    outer_wall: bool,
+    want_first_z: bool,
+    prusa: bool,
+    in_prusa_config: bool,
+    fan_off_at: Option<usize>,
+}
+
+impl<'f> Reader<'f> {
+    fn carried(&self) -> Carried {
+        Carried {
+            state: self.state,
+            outer_wall: self.outer_wall,
+            want_first_z: self.want_first_z,
+            prusa: self.prusa,
+            in_prusa_config: self.in_prusa_config,
+            fan_off_at: self.fan_off_at,
+        }
+    }
+
+    /// A reader that starts at a layer marker past the header, with a layer before it, carrying
+    /// `carried` from the lines before.
+    fn within_layers(full_from: usize, carried: Carried) -> Self {
+        let Carried { state, outer_wall, want_first_z, prusa, in_prusa_config, fan_off_at } = carried;
+        Reader {
+            full_from,
+            last_layer: Some(0),
+            layers: 1,
+            state,
+            outer_wall,
+            want_first_z,
+            prusa,
+            in_prusa_config,
+            fan_off_at,
+            ..Reader::default()
+        }
+    }
+
+    /// Reads the lines from `start` on, those from `seam` (a layer marker) to the last layer's
+    /// marker on a second core; says whether that reading was joined on.
+    pub(super) fn read_in_halves(&mut self, file: &'f [u8], start: usize, seam: usize) -> bool {
+        let last = self.full_from + 1;
+        let first = first_layer_marker(file).map_or(usize::MAX, |m| m + 1);
+        if !(first < seam && seam < last && opens_a_layer(file, seam) && opens_a_layer(file, last)) {
+            self.read(file, start..file.len(), true);
+            return false;
+        }
+        let full_from = self.full_from;
+        let ((), (guess, later)) =
+            rayon::join(|| self.read(file, start..seam, true), || read_later(file, full_from, first, seam, last));
+        // As the seam's marker would, before it opens its layer.
+        self.settle();
+        let joined = self.carried() == guess && later.holds_only_what_joins();
+        if joined {
+            self.join(later, seam);
+        } else {
+            self.read(file, seam..last, true);
+        }
+        self.read(file, last..file.len(), true);
+        joined
+    }
+
+    /// Whether every field the join does not carry over is as a reader starts it: statistics and
+    /// widths are written where a later write replaces an earlier, and are left to one pass.
+    fn holds_only_what_joins(&self) -> bool {
+        self.prusa_stats.filament_mm.is_none()
+            && self.prusa_stats.filament_cm3.is_none()
+            && self.external_perimeter_width.is_none()
+    }
+
+    /// Takes on the reading of the layers from `seam`, made from the state this reader is in.
+    fn join(&mut self, mut later: Reader<'f>, seam: usize) {
+        let z = self.state().position.z;
+        if let Some(span) = self.layer_spans.last_mut() {
+            (span.bytes.end, span.z) = (seam, z);
+        }
+        let layers = self.layers + later.layers - 1;
+        let (raft, first_layer_z) = (self.raft || later.raft, later.first_layer_z.or(self.first_layer_z));
+        let (mut spans, walls) = (std::mem::take(&mut later.layer_spans), std::mem::take(&mut later.outer_walls));
+        self.layer_spans.append(&mut spans);
+        self.outer_walls.append(walls);
+        self.time.append(&mut later.time);
+        self.settings_text.push_str(&later.settings_text);
+        self.prusa_stats.times.append(&mut later.prusa_stats.times);
+        self.prusa_settings.extend(later.prusa_settings.drain());
+        // The last retraction is the file's: the later half's, if it made one.
+        self.retraction = later.retraction.or(self.retraction);
+        let Carried { state, outer_wall, want_first_z, prusa, in_prusa_config, fan_off_at } = later.carried();
+        (self.state, self.outer_wall, self.want_first_z) = (state, outer_wall, want_first_z);
+        (self.prusa, self.in_prusa_config, self.fan_off_at) = (prusa, in_prusa_config, fan_off_at);
+        (self.deferred, self.last_layer, self.layer_end) = (later.deferred, later.last_layer, later.layer_end);
+        (self.layers, self.raft, self.first_layer_z) = (layers, raft, first_layer_z);
+    }
+}
+
+/// The later half, `seam..last`, read from a guess of the machine there: what reading from a
+/// layer marker some way before the seam (not before `first`, the first layer's) arrives at.
+/// Returns the guess with the reading.
+fn read_later<'f>(file: &'f [u8], full_from: usize, first: usize, seam: usize, last: usize) -> (Carried, Reader<'f>) {
+    let limit = seam.saturating_sub(GUESS_BYTES).max(first);
+    let from = memchr::memmem::rfind(&file[first..limit], b"\n;LAYER").map_or(first, |i| first + i + 1);
+    let mut guess = Reader::within_layers(full_from, Reader::default().carried());
+    guess.read(file, from..seam, true);
+    guess.settle();
+    let mut later = Reader::within_layers(full_from, guess.carried());
+    later.read(file, seam..last, true);
+    (guess.carried(), later)
+}
