@@ -61,7 +61,10 @@ impl Move {
     /// still ends where it says: it is taken as its chord.
     pub fn segments(&self) -> impl Iterator<Item = [DVec3; 2]> {
         let mut from = self.from;
-        self.path().unwrap_or_else(|_| vec![self.to]).into_iter().map(move |to| [std::mem::replace(&mut from, to), to])
+        // A line, most moves, is its one segment, with nothing allocated.
+        let chords = self.arc.map(|_| self.path().unwrap_or_else(|_| vec![self.to]));
+        let line = self.arc.is_none().then_some(self.to);
+        chords.into_iter().flatten().chain(line).map(move |to| [std::mem::replace(&mut from, to), to])
     }
 
     /// A pure E move that pulls filament back.
@@ -155,27 +158,6 @@ impl MachineState {
         let get = |axis: u8| values.get(axis);
         match (letter, number as i64) {
             (b'G', 0..=3) if number.fract() == 0.0 => {
-                let before = *self;
-                let target = |axis: u8, current: f64| match get(axis) {
-                    Some(v) if before.relative_xyz => current + v,
-                    Some(v) => v,
-                    None => current,
-                };
-                let p = before.position;
-                self.position = DVec3::new(target(b'X', p.x), target(b'Y', p.y), target(b'Z', p.z));
-                if let Some(f) = get(b'F') {
-                    self.feed = f;
-                    if number == 0.0 {
-                        self.travel_feed = f;
-                    }
-                }
-                // Absolute E is kept as written: adding the difference back would round it.
-                let (extruded, e) = match get(b'E') {
-                    Some(e) if before.e_is_relative() => (e, before.e + e),
-                    Some(e) => (e - before.e, e),
-                    None => (0.0, before.e),
-                };
-                self.e = e;
                 let center = match (get(b'I'), get(b'J'), get(b'R')) {
                     (_, _, Some(r)) => Some(ArcCenter::Radius(r)),
                     (None, None, None) => None,
@@ -185,20 +167,7 @@ impl MachineState {
                     2 | 3 => center.map(|center| Arc { clockwise: number == 2.0, center }),
                     _ => None,
                 };
-                let step = Move {
-                    arc,
-                    from: p,
-                    to: self.position,
-                    extruded,
-                    xy_given: get(b'X').is_some() || get(b'Y').is_some(),
-                    z_given: get(b'Z').is_some(),
-                };
-                if step.is_retraction() {
-                    self.retracted = true;
-                } else if extruded > 0.0 {
-                    self.retracted = false;
-                }
-                Action::Move(step)
+                Action::Move(self.go(number == 0.0, [b'X', b'Y', b'Z', b'E', b'F'].map(get), arc))
             }
             (b'G', 10) => {
                 self.retracted = true;
@@ -233,6 +202,41 @@ impl MachineState {
             }
             _ => Action::Other,
         }
+    }
+}
+
+impl MachineState {
+    /// Runs a `G0`–`G3` (`rapid` for `G0`) with its X, Y, Z, E and F: the one account of what a
+    /// move does, for readers that find its words their own way too.
+    pub fn go(&mut self, rapid: bool, [x, y, z, e, f]: [Option<f64>; 5], arc: Option<Arc>) -> Move {
+        let before = *self;
+        let target = |axis: Option<f64>, current: f64| match axis {
+            Some(v) if before.relative_xyz => current + v,
+            Some(v) => v,
+            None => current,
+        };
+        let p = before.position;
+        self.position = DVec3::new(target(x, p.x), target(y, p.y), target(z, p.z));
+        if let Some(f) = f {
+            self.feed = f;
+            if rapid {
+                self.travel_feed = f;
+            }
+        }
+        // Absolute E is kept as written: adding the difference back would round it.
+        let (extruded, e) = match e {
+            Some(e) if before.e_is_relative() => (e, before.e + e),
+            Some(e) => (e - before.e, e),
+            None => (0.0, before.e),
+        };
+        self.e = e;
+        let step = Move { arc, from: p, to: self.position, extruded, xy_given: x.is_some() || y.is_some(), z_given: z.is_some() };
+        if step.is_retraction() {
+            self.retracted = true;
+        } else if extruded > 0.0 {
+            self.retracted = false;
+        }
+        step
     }
 }
 

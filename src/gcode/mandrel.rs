@@ -4,7 +4,7 @@
 //! which header values to rewrite) and the machine's state at the insertion point.
 
 use super::cura_settings;
-use super::machine::{Action, MachineState, Values};
+use super::machine::{Action, MachineState};
 use super::plain_run::plain_run_len;
 use super::scan::{self, Line};
 use super::walls::OuterWalls;
@@ -510,15 +510,15 @@ impl<'f> Reader<'f> {
         if repeated {
             return None;
         }
-        let mut values = Values::default();
-        for (letter, word) in [b'X', b'Y', b'Z', b'E', b'F'].into_iter().zip(words) {
-            if let Some(value) = word.map(scan::number) {
-                values.first(letter, value.filter(|v| v.is_finite())?);
+        let mut axes = [None; 5];
+        for (axis, word) in axes.iter_mut().zip(words) {
+            if let Some(word) = word {
+                *axis = Some(scan::number(word).filter(|v| v.is_finite())?);
             }
         }
         self.fan_off_at = None;
         self.settle();
-        self.run(at, |state| state.perform(b'G', if rapid { 0.0 } else { 1.0 }, &values));
+        self.run(at, |state| Action::Move(state.go(rapid, axes, None)));
         Some(at + past_ending(text, end))
     }
 

@@ -203,6 +203,19 @@ mod tests {
         }
     }
 
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(5000))]
+
+        /// Whatever the characters of a number, and however many, the standard parser's reading.
+        #[test]
+        fn any_number_text_reads_as_the_standard_parser_reads_it(
+            text in prop_oneof!["[-+.0-9]{0,20}", "[-+]?[0-9]{0,9}([.][0-9]{0,9})?"],
+        ) {
+            let expected = text.parse::<f64>().ok().map(f64::to_bits);
+            prop_assert_eq!(number(text.as_bytes()).map(f64::to_bits), expected, "{}", text);
+        }
+    }
+
     #[test]
     fn odd_numbers_fall_back_to_the_standard_parser() {
         for text in ["1e3", ".5", "5.", "-.25", "+7", "1234567890123456789.5", "0.000000000000000001"] {
