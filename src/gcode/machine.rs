@@ -230,7 +230,14 @@ impl MachineState {
             None => (0.0, before.e),
         };
         self.e = e;
-        let step = Move { arc, from: p, to: self.position, extruded, xy_given: x.is_some() || y.is_some(), z_given: z.is_some() };
+        let step = Move {
+            arc,
+            from: p,
+            to: self.position,
+            extruded,
+            xy_given: x.is_some() || y.is_some(),
+            z_given: z.is_some(),
+        };
         if step.is_retraction() {
             self.retracted = true;
         } else if extruded > 0.0 {

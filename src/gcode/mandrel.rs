@@ -12,7 +12,7 @@ use glam::DVec3;
 use std::collections::HashMap;
 use std::ops::Range;
 
-mod halves;
+mod pieces;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum GcodeError {
@@ -206,13 +206,13 @@ fn duration_field(line: &Line, value: &[u8]) -> Option<HeaderField> {
 
 impl Mandrel {
     pub fn read(file: &[u8]) -> Result<Self, GcodeError> {
-        Self::read_as(file, true, halves::seam(file)).map(|(mandrel, _)| mandrel)
+        Self::read_as(file, true, &pieces::seams(file)).map(|(mandrel, _)| mandrel)
     }
 
-    /// The mandrel, and whether the layers from `seam` on were read on a second core and joined on
-    /// (rather than read again once the guess they started from proved wrong). `skim` false runs
-    /// every line in full, in one pass: the reference the fast paths are tested against.
-    fn read_as(file: &[u8], skim: bool, seam: Option<usize>) -> Result<(Self, bool), GcodeError> {
+    /// The mandrel, and how many of the pieces that start at `seams` were read on their own and
+    /// joined on (rather than read again once the guess they started from proved wrong). `skim`
+    /// false runs every line in full, in one pass: the reference the fast paths are tested against.
+    fn read_as(file: &[u8], skim: bool, seams: &[usize]) -> Result<(Self, usize), GcodeError> {
         if file.starts_with(b"GCDE") {
             return Err(GcodeError::Binary);
         }
@@ -223,12 +223,11 @@ impl Mandrel {
         let full_from = if skim { last_layer_marker(file) } else { 0 };
         let mut reader = Reader { full_from, ..Reader::default() };
         let start = scan::text_start(file);
-        let joined = match seam.filter(|_| skim) {
-            Some(seam) => reader.read_in_halves(file, start, seam),
-            None => {
-                reader.read(file, start..file.len(), skim);
-                false
-            }
+        let joined = if skim && !seams.is_empty() {
+            reader.read_in_pieces(file, start, seams)
+        } else {
+            reader.read(file, start..file.len(), skim);
+            0
         };
         Ok((reader.finish(file.len())?, joined))
     }
@@ -846,7 +845,7 @@ mod tests {
         fn skimming_reads_generated_files_as_running_them_in_full_does(
             layers in proptest::collection::vec(proptest::collection::vec(slicer_line(), 0..80), 1..6),
             crlf: bool,
-            seam_layer in 1usize..5,
+            seams_at in proptest::collection::vec(any::<bool>(), 6),
         ) {
             let eol = if crlf { "\r\n" } else { "\n" };
             let mut file = format!(";FLAVOR:Marlin{eol};Layer height: 0.2{eol}G90{eol}M82{eol}");
@@ -855,11 +854,12 @@ mod tests {
                 lines.iter().for_each(|line| file.push_str(&format!("{line}{eol}")));
                 file.push_str(&format!(";TIME_ELAPSED:{n}{eol}"));
             }
-            let (skimmed, full) = (Mandrel::read_as(file.as_bytes(), true, None), Mandrel::read_as(file.as_bytes(), false, None));
+            let (skimmed, full) = (Mandrel::read_as(file.as_bytes(), true, &[]), Mandrel::read_as(file.as_bytes(), false, &[]));
             proptest::prop_assert!(skimmed == full, "{:?}\n{:?}", skimmed, full);
-            let seam = file.match_indices(";LAYER:").nth(seam_layer).map(|(i, _)| i);
-            let halves = Mandrel::read_as(file.as_bytes(), true, seam).map(|(mandrel, _)| mandrel);
-            proptest::prop_assert!(halves == full.map(|(mandrel, _)| mandrel), "read apart at {:?}", seam);
+            let markers = file.match_indices(";LAYER:").map(|(i, _)| i);
+            let seams: Vec<usize> = markers.zip(&seams_at).filter(|(_, cut)| **cut).map(|(i, _)| i).collect();
+            let pieces = Mandrel::read_as(file.as_bytes(), true, &seams).map(|(mandrel, _)| mandrel);
+            proptest::prop_assert!(pieces == full.map(|(mandrel, _)| mandrel), "read in pieces from {:?}", seams);
         }
     }
 
@@ -877,24 +877,27 @@ mod tests {
         files
     }
 
-    /// With every layer marker as the seam, the layers after it read apart and joined on make
-    /// the mandrel that one pass makes; and the guess they start from holds at most seams of an
-    /// absolute-E slice, so the join is what happens.
+    /// With any layer marker as a seam, or all of them, the pieces read apart and joined on make
+    /// the mandrel that one pass makes; and the guesses they start from hold at most seams of
+    /// an absolute-E slice, so the join is what happens.
     #[test]
-    fn layers_read_apart_join_on_as_one_pass_reads_them() {
+    fn pieces_read_apart_join_on_as_one_pass_reads_them() {
         for file in real_files() {
             let bytes = std::fs::read(&file).unwrap();
-            let (whole, _) = Mandrel::read_as(&bytes, true, None).unwrap();
+            let (whole, _) = Mandrel::read_as(&bytes, true, &[]).unwrap();
             let seams: Vec<usize> = memchr::memmem::find_iter(&bytes, b"\n;LAYER").map(|i| i + 1).collect();
             let mut joined = 0;
             for &seam in &seams {
-                let (halves, was_joined) = Mandrel::read_as(&bytes, true, Some(seam)).unwrap();
-                assert!(halves == whole, "{file}: read apart at byte {seam}, the mandrel differs");
-                joined += usize::from(was_joined);
+                let (pieces, joins) = Mandrel::read_as(&bytes, true, &[seam]).unwrap();
+                assert!(pieces == whole, "{file}: read apart at byte {seam}, the mandrel differs");
+                joined += joins;
             }
-            eprintln!("{file}: {joined} of {} seams joined", seams.len());
+            let (pieces, all_joined) = Mandrel::read_as(&bytes, true, &seams).unwrap();
+            assert!(pieces == whole, "{file}: read in pieces at every marker, the mandrel differs");
+            eprintln!("{file}: {joined} of {} seams joined alone, {all_joined} all at once", seams.len());
             if file.ends_with("examples/saddle.gcode") {
                 assert!(joined * 4 >= seams.len() * 3, "{joined} of {} seams joined", seams.len());
+                assert_eq!(all_joined, joined, "a piece's guess does not hang on the pieces around it");
             }
         }
     }
@@ -903,7 +906,7 @@ mod tests {
     fn skimming_reads_every_real_file_as_running_it_in_full_does() {
         for file in real_files() {
             let bytes = std::fs::read(&file).unwrap();
-            let (skimmed, full) = (Mandrel::read_as(&bytes, true, None), Mandrel::read_as(&bytes, false, None));
+            let (skimmed, full) = (Mandrel::read_as(&bytes, true, &[]), Mandrel::read_as(&bytes, false, &[]));
             assert!(skimmed == full, "{file}: the skimmed reading differs from the full one");
         }
     }

@@ -1,34 +1,47 @@
-//! A big file's later layers read on a second core, and joined on to the earlier ones exactly.
+//! A big file's layers read in pieces on every core, and joined on to each other exactly.
 //!
-//! The later half's reader must start from the machine as the earlier half leaves it, which only
-//! the earlier half knows. It starts instead from a guess: what reading the last few layers before
-//! the seam, from nothing, arrives at. Slicers restate everything that matters in every layer
-//! (absolute positions and E, feed rates, retractions), so the guess is nearly always the truth.
-//! Once both halves are read, the guess is compared with what the earlier half really left: when
-//! they agree, the later half's reading is the one a single pass makes, and it is joined on; when
-//! not (relative E, say), the later layers are read again, in turn.
+//! Each piece's reader must start from the machine as the layers before leave it, which only
+//! reading them tells. It starts instead from a guess: what reading the last few layers before
+//! its seam, from nothing, arrives at. Slicers restate everything that matters in every layer
+//! (absolute positions and E, feed rates), so the guess is nearly always the truth. Once the
+//! pieces are read, each guess is compared, in file order, with what the reading up to its seam
+//! really left: when they agree, the piece's reading is the one a single pass makes, and it is
+//! joined on; when not (relative E, say), its layers are read again, in turn.
+//!
+//! Pieces rather than halves: while the filter copies the file on one core, work-stealing hands
+//! the other core's idle pieces to whichever is free.
 
 use super::{Reader, first_layer_marker, last_layer_marker, scan};
 
 /// Files smaller than this are read in one pass: a second core would save less than it costs.
 const SPLIT_BYTES: usize = 8 << 20;
 
-/// How far before the seam the guess starts reading: a few layers of any real print.
+/// About how much of a file each piece holds.
+const PIECE_BYTES: usize = 8 << 20;
+
+/// How far before its seam a guess starts reading: a few layers of any real print.
 const GUESS_BYTES: usize = 64 << 10;
 
-/// Where a file big enough is split: the layer marker nearest after the middle of its layers, if
-/// there is a core to read the later half on. `None` means one pass.
-pub(super) fn seam(file: &[u8]) -> Option<usize> {
-    if file.len() < SPLIT_BYTES || rayon::current_num_threads() < 2 {
-        return None;
+/// Where a file big enough is cut, if there are cores to read its pieces on: at the first layer
+/// marker after each share of its layers. Empty means one pass.
+pub(super) fn seams(file: &[u8]) -> Vec<usize> {
+    let threads = rayon::current_num_threads();
+    let Some(first) = first_layer_marker(file).map(|m| m + 1) else { return Vec::new() };
+    if file.len() < SPLIT_BYTES || threads < 2 {
+        return Vec::new();
     }
-    let first = first_layer_marker(file)? + 1;
-    let middle = first + (last_layer_marker(file) + 1).saturating_sub(first) / 2;
-    let from = middle.saturating_sub(1);
-    let i = memchr::memmem::find_iter(&file[from..], b"\n;LAYER")
-        .map(|i| from + i + 1)
-        .find(|line| opens_a_layer(file, *line))?;
-    Some(i)
+    let layers = (last_layer_marker(file) + 1).saturating_sub(first);
+    let pieces = (layers / PIECE_BYTES).clamp(2, 4 * threads);
+    let mut seams: Vec<usize> = (1..pieces)
+        .filter_map(|k| {
+            let from = (first + layers * k / pieces).saturating_sub(1);
+            memchr::memmem::find_iter(&file[from..], b"\n;LAYER")
+                .map(|i| from + i + 1)
+                .find(|at| opens_a_layer(file, *at))
+        })
+        .collect();
+    seams.dedup();
+    seams
 }
 
 /// Whether the reader opens a layer at the line starting at `at`: the seam and the last layer's
@@ -83,25 +96,42 @@ impl<'f> Reader<'f> {
         }
     }
 
-    /// Reads the lines from `start` on, those from `seam` (a layer marker) to the last layer's
-    /// marker on a second core; says whether that reading was joined on.
-    pub(super) fn read_in_halves(&mut self, file: &'f [u8], start: usize, seam: usize) -> bool {
+    /// Reads the lines from `start` on, those from each seam (a layer marker) to
+    /// the next or the last layer's marker on every core; says how many of those pieces were
+    /// joined on.
+    pub(super) fn read_in_pieces(&mut self, file: &'f [u8], start: usize, seams: &[usize]) -> usize {
         let last = self.full_from + 1;
         let first = first_layer_marker(file).map_or(usize::MAX, |m| m + 1);
-        if !(first < seam && seam < last && opens_a_layer(file, seam) && opens_a_layer(file, last)) {
+        // Only where a single pass turns a layer, so that a piece begins, and the one before it
+        // ends, as that pass's reading of them does.
+        let mut seams: Vec<usize> =
+            seams.iter().copied().filter(|at| first < *at && *at < last && opens_a_layer(file, *at)).collect();
+        seams.sort_unstable();
+        seams.dedup();
+        if seams.is_empty() || !opens_a_layer(file, last) {
             self.read(file, start..file.len(), true);
-            return false;
+            return 0;
         }
+        let ends: Vec<usize> = seams[1..].iter().copied().chain([last]).collect();
         let full_from = self.full_from;
-        let ((), (guess, later)) =
-            rayon::join(|| self.read(file, start..seam, true), || read_later(file, full_from, first, seam, last));
-        // As the seam's marker would, before it opens its layer.
-        self.settle();
-        let joined = self.carried() == guess && later.holds_only_what_joins();
-        if joined {
-            self.join(later, seam);
-        } else {
-            self.read(file, seam..last, true);
+        let ((), pieces) = rayon::join(
+            || self.read(file, start..seams[0], true),
+            || {
+                use rayon::prelude::*;
+                let read = |(&seam, &end)| read_piece(file, full_from, first, seam..end);
+                seams.par_iter().zip(&ends).map(read).collect::<Vec<_>>()
+            },
+        );
+        let mut joined = 0;
+        for ((guess, piece), (&seam, &end)) in pieces.into_iter().zip(seams.iter().zip(&ends)) {
+            // As the seam's marker would, before it opens its layer.
+            self.settle();
+            if self.carried() == guess && piece.holds_only_what_joins() {
+                self.join(piece, seam);
+                joined += 1;
+            } else {
+                self.read(file, seam..end, true);
+            }
         }
         self.read(file, last..file.len(), true);
         joined
@@ -140,16 +170,22 @@ impl<'f> Reader<'f> {
     }
 }
 
-/// The later half, `seam..last`, read from a guess of the machine there: what reading from a
-/// layer marker some way before the seam (not before `first`, the first layer's) arrives at.
-/// Returns the guess with the reading.
-fn read_later<'f>(file: &'f [u8], full_from: usize, first: usize, seam: usize, last: usize) -> (Carried, Reader<'f>) {
+/// The layers in `piece`, read from a guess of the machine at its start: what reading from a
+/// layer marker some way before it (not before `first`, the first layer's) arrives at. Returns
+/// the guess with the reading.
+fn read_piece<'f>(
+    file: &'f [u8],
+    full_from: usize,
+    first: usize,
+    piece: std::ops::Range<usize>,
+) -> (Carried, Reader<'f>) {
+    let seam = piece.start;
     let limit = seam.saturating_sub(GUESS_BYTES).max(first);
     let from = memchr::memmem::rfind(&file[first..limit], b"\n;LAYER").map_or(first, |i| first + i + 1);
     let mut guess = Reader::within_layers(full_from, Reader::default().carried());
     guess.read(file, from..seam, true);
     guess.settle();
     let mut later = Reader::within_layers(full_from, guess.carried());
-    later.read(file, seam..last, true);
+    later.read(file, piece, true);
     (guess.carried(), later)
 }
