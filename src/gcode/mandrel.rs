@@ -664,7 +664,12 @@ impl<'f> Reader<'f> {
                     let length = -step.extruded;
                     self.retraction = Some(Retraction { length, feed: state.feed, firmware: false });
                 } else if step.lays_bead() && self.outer_wall && self.last_layer.is_some() {
-                    step.segments().for_each(|segment| self.outer_walls.push(segment, at));
+                    // A line's one segment straight in: through the iterator that an arc needs,
+                    // the outer walls' reading took a sixth longer.
+                    match step.arc {
+                        None => self.outer_walls.push([step.from, step.to], at),
+                        Some(_) => step.segments().for_each(|segment| self.outer_walls.push(segment, at)),
+                    }
                 }
                 if self.want_first_z && step.z_given {
                     self.first_layer_z = Some(state.position.z);
