@@ -167,8 +167,15 @@ fn main() {
     let gcode_path = dir.path().join("big.gcode");
     std::fs::write(&gcode_path, &gcode).unwrap();
     let mb = gcode.len() as f64 / 1e6;
-    let scan = one_core(|| median_secs(3, || drop(Mandrel::read(&gcode).unwrap())));
-    row(&format!("G-code scan, {mb:.0} MB"), format!("{scan:.3} s = {:.0} MB/s", mb / scan), String::new(), "");
+    let scan1 = one_core(|| median_secs(3, || drop(Mandrel::read(&gcode).unwrap())));
+    let scan2 = median_secs(3, || drop(Mandrel::read(&gcode).unwrap()));
+    let rate = |secs: f64| format!("{secs:.3} s = {:.0} MB/s", mb / secs);
+    row(
+        &format!("G-code scan, {mb:.0} MB"),
+        format!("{} on one core, {} on two", rate(scan1), rate(scan2)),
+        String::new(),
+        "",
+    );
     let copy_to = dir.path().join("copy.gcode");
     let cp = || assert!(Command::new("cp").arg(&gcode_path).arg(&copy_to).status().unwrap().success());
     let out = dir.path().join("out.gcode");

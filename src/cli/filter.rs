@@ -127,26 +127,30 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     let mut t = Timings::default();
     // The mesh is read and indexed while the G-code is read: neither needs the other, and a
     // scanned mandrel of millions of facets takes longer than a big G-code. Errors are still told
-    // G-code first.
-    // The mesh's clock starts before its thread does: on a busy machine a thread was seen to take
-    // a millisecond to start, part of the run's time that no stage would hold otherwise.
-    let (gcode, meshed) = std::thread::scope(|scope| {
-        let mut laps = Laps::start();
-        let meshed = scope.spawn(move || -> Result<_, Error> {
+    // G-code first. Both are jobs of the one pool, whose cores share out the G-code's pieces and
+    // the index's work: from a thread of its own, a small mesh's index waited behind the pieces
+    // (0.06 s for 2,496 facets, longer than the G-code on some runs).
+    // The mesh's clock starts before its job does, so that the wait for a core is counted.
+    let laps = Laps::start();
+    let (gcode, meshed) = rayon::join(
+        || {
+            Timings::time(&mut t.read_gcode_s, || -> Result<_, Error> {
+                let file = map_or_read(input)?;
+                let mandrel =
+                    Mandrel::read(&file).map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
+                Ok((file, mandrel))
+            })
+        },
+        move || -> Result<_, Error> {
+            let mut laps = laps;
             let (mut read_s, mut build_s) = (0.0, 0.0);
             let mesh = read_mesh(&p.mesh)?;
             laps.lap(&mut read_s);
             let index = PlanarIndex::build(&mesh, frame);
             laps.lap(&mut build_s);
             Ok((mesh, index, read_s, build_s))
-        });
-        let gcode = Timings::time(&mut t.read_gcode_s, || -> Result<_, Error> {
-            let file = map_or_read(input)?;
-            let mandrel = Mandrel::read(&file).map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
-            Ok((file, mandrel))
-        });
-        (gcode, meshed.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
-    });
+        },
+    );
     let (file, mandrel) = gcode?;
     let (mesh, index, read_mesh_s, build_index_s) = meshed?;
     (t.read_mesh_s, t.build_index_s) = (read_mesh_s, build_index_s);
