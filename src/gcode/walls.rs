@@ -60,12 +60,34 @@ impl OuterWalls {
         last.is_none_or(|last| last == line || last >> self.window_bits != line >> self.window_bits)
     }
 
-    /// Doubles the windows until the sample is under its bound.
+    /// Widens the windows to the narrowest that leave the sample under its bound, and thins it
+    /// once. A line stays at width `2^b` when it is the first or its start differs from the
+    /// previous line's at bit `b` or above, so the highest differing bit of each pair of lines
+    /// tells how many segments every width keeps (doubling a step at a time, each piece of a
+    /// file climbed a dozen widths, reading its sample a dozen times).
     fn thin(&mut self) {
-        while self.sample.len() >= MOST_KEPT {
-            self.window_bits += 1;
-            self.rethin();
+        if self.sample.len() < MOST_KEPT {
+            return;
         }
+        // Segments by the highest bit where their line's start differs from the line before
+        // (an arc's chords share their line's); the first line's stay at every width.
+        let mut by_bit = [0usize; 64];
+        let mut bit = None;
+        for (i, &line) in self.lines.iter().enumerate() {
+            if i > 0 && self.lines[i - 1] != line {
+                bit = Some(63 - (self.lines[i - 1] ^ line).leading_zeros() as usize);
+            }
+            if let Some(bit) = bit {
+                by_bit[bit] += 1;
+            }
+        }
+        let (mut bits, mut kept) = (0, self.sample.len());
+        while bits < 63 && (bits <= self.window_bits as usize || kept >= MOST_KEPT) {
+            kept -= by_bit[bits];
+            bits += 1;
+        }
+        self.window_bits = bits as u32;
+        self.rethin();
     }
 
     /// Keeps the first line of each window, in place.
@@ -110,6 +132,38 @@ mod tests {
         let gaps: Vec<f64> = walls.sample.windows(2).map(|w| w[1][0].x - w[0][0].x).collect();
         assert!(gaps.iter().all(|g| (*g - lines_a_window as f64).abs() <= 1.0), "{gaps:?}");
         assert!(walls.sample.last().unwrap()[0].x > 100_000.0 - 2.0 * lines_a_window as f64);
+    }
+
+    #[test]
+    fn the_windows_are_the_narrowest_that_keep_the_sample_under_its_bound() {
+        // Walls come in clusters, a few kilobytes of every layer, some lines arcs of chords.
+        let mut walls = OuterWalls::default();
+        let mut starts = Vec::new();
+        for layer in 0..3000 {
+            for k in 0..100 {
+                let line = layer * 34_000 + k * 31;
+                for _ in 0..1 + usize::from(k % 17 == 0) * 5 {
+                    walls.push([at(k), at(k + 1)], line);
+                    starts.push(line);
+                }
+            }
+        }
+        // The first line of each window, with all its segments, counted from every segment.
+        let segments_kept = |bits: u32| {
+            let mut last = None;
+            let mut kept = 0;
+            for &line in &starts {
+                if last.is_none_or(|l: usize| l == line || l >> bits != line >> bits) {
+                    kept += 1;
+                    last = Some(line);
+                }
+            }
+            kept
+        };
+        let bits = walls.window_bits;
+        assert_eq!(walls.sample.len(), segments_kept(bits));
+        assert!(walls.sample.len() < MOST_KEPT);
+        assert!(segments_kept(bits - 1) >= MOST_KEPT, "one step narrower keeps {}", segments_kept(bits - 1));
     }
 
     #[test]
