@@ -147,8 +147,8 @@ fn classes_avx2(block: &[u8; 64]) -> Classes {
     let nibble = _mm256_set1_epi8(0x0F);
     let mut c = Classes::default();
     for (k, chunk) in block.chunks_exact(32).enumerate() {
-        let word = |i: usize| i64::from_le_bytes(chunk[i..i + 8].try_into().expect("8 bytes"));
-        let v = _mm256_set_epi64x(word(24), word(16), word(8), word(0));
+        // SAFETY: `chunk` holds the 32 bytes read; the load asks for no alignment.
+        let v = unsafe { _mm256_loadu_si256(chunk.as_ptr().cast()) };
         let low = _mm256_shuffle_epi8(low_table, _mm256_and_si256(v, nibble));
         let high = _mm256_shuffle_epi8(high_table, _mm256_and_si256(_mm256_srli_epi16::<4>(v), nibble));
         let class = _mm256_and_si256(low, high);
