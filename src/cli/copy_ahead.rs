@@ -20,8 +20,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 const SLICE: u64 = 16 << 20;
 
 /// Copies the input's layers, first marker to last, into `out` at their own offsets, unless
-/// `stop` is raised first. Returns the input range now in place, if any.
-pub fn copy_layers(input: &Path, mut out: File, stop: &AtomicBool) -> Option<Range<usize>> {
+/// `stop` is raised first, starting their writeback when `out` will be renamed over a file (see
+/// [`start_writeback`]). Returns the input range now in place, if any.
+pub fn copy_layers(input: &Path, mut out: File, replaces: bool, stop: &AtomicBool) -> Option<Range<usize>> {
     let bytes = super::inputs::map_or_read(Some(input)).ok()?;
     let layers = first_layer_marker(&bytes)?..last_layer_marker(&bytes);
     if layers.is_empty() {
@@ -37,7 +38,9 @@ pub fn copy_layers(input: &Path, mut out: File, stop: &AtomicBool) -> Option<Ran
         if copy_range(&mut source, &mut out, at, at, want).ok()? != want {
             return None;
         }
-        start_writeback(&out, at, want);
+        if replaces {
+            start_writeback(&out, at, want);
+        }
         at += want;
     }
     Some(layers)
@@ -93,6 +96,8 @@ fn copy_range(source: &mut File, out: &mut File, from: u64, to: u64, len: u64) -
 /// Starts writing the copied pages to disk now, from this thread, rather than when the rename
 /// replaces the old file: there ext4 starts the writeback of a file renamed over another (its
 /// `auto_da_alloc`), and allocating the blocks of 100 MB there took 0.06 s of the main thread.
+/// A new file is left to the kernel's flusher, as `cp` leaves it: started here, its writeback
+/// cost the run 3–10 ms of a core.
 #[cfg(target_os = "linux")]
 fn start_writeback(out: &File, offset: u64, len: u64) {
     use std::os::fd::AsRawFd;

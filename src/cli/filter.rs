@@ -76,8 +76,9 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         Some((mut pending, input)) => {
             let stop = AtomicBool::new(false);
             let out = pending.file().try_clone().ok();
+            let replaces = pending.replaces_a_file();
             let (job, ahead, laps) = std::thread::scope(|scope| {
-                let copying = out.map(|out| scope.spawn(|| copy_ahead::copy_layers(input, out, &stop)));
+                let copying = out.map(|out| scope.spawn(|| copy_ahead::copy_layers(input, out, replaces, &stop)));
                 let prepared = prepare(args, args.on_collision);
                 let laps = Laps::start();
                 stop.store(prepared.is_err(), Ordering::Relaxed);

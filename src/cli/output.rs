@@ -51,6 +51,11 @@ impl PendingFile {
         Ok(Self { temp, path: path.to_path_buf() })
     }
 
+    /// Whether the rename at the end will replace a file that is there now.
+    pub fn replaces_a_file(&self) -> bool {
+        self.path.is_file()
+    }
+
     pub fn file(&mut self) -> &mut File {
         self.temp.as_file_mut()
     }
