@@ -1,4 +1,5 @@
-//! What the filter needs to know of the mandrel's G-code, read in one pass over its bytes.
+//! What the filter needs to know of the mandrel's G-code, read in one pass over its bytes (a big
+//! file's in pieces on every core, joined on as one pass reads them: see `pieces`).
 //!
 //! Nothing here copies or re-prints the file: it records offsets into it (where the new layers go,
 //! which header values to rewrite) and the machine's state at the insertion point.

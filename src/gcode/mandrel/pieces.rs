@@ -44,9 +44,9 @@ pub(super) fn seams(file: &[u8]) -> Vec<usize> {
     seams
 }
 
-/// Whether the reader opens a layer at the line starting at `at`: the seam and the last layer's
-/// marker must, so that the later half begins, and the earlier half ends, where a single pass
-/// turns a layer.
+/// Whether the reader opens a layer at the line starting at `at`: every seam and the last layer's
+/// marker must, so that each piece begins, and the one before it ends, where a single pass turns
+/// a layer.
 fn opens_a_layer(file: &[u8], at: usize) -> bool {
     let text = scan::line_at(file, at).text;
     text.starts_with(b";LAYER_CHANGE")
@@ -56,7 +56,7 @@ fn opens_a_layer(file: &[u8], at: usize) -> bool {
 }
 
 /// What a reader carries from line to line that changes what later lines mean or make.
-#[derive(Clone, PartialEq)]
+#[derive(PartialEq)]
 pub(super) struct Carried {
     state: Option<super::MachineState>,
     outer_wall: bool,
@@ -96,14 +96,11 @@ impl<'f> Reader<'f> {
         }
     }
 
-    /// Reads the lines from `start` on, those from each seam (a layer marker) to
-    /// the next or the last layer's marker on every core; says how many of those pieces were
-    /// joined on.
+    /// Reads the lines from `start` on, those from each seam (a layer marker) to the next, or to
+    /// the last layer's marker, on every core; says how many of those pieces were joined on.
     pub(super) fn read_in_pieces(&mut self, file: &'f [u8], start: usize, seams: &[usize]) -> usize {
         let last = self.full_from + 1;
         let first = first_layer_marker(file).map_or(usize::MAX, |m| m + 1);
-        // Only where a single pass turns a layer, so that a piece begins, and the one before it
-        // ends, as that pass's reading of them does.
         let mut seams: Vec<usize> =
             seams.iter().copied().filter(|at| first < *at && *at < last && opens_a_layer(file, *at)).collect();
         seams.sort_unstable();
@@ -160,7 +157,7 @@ impl<'f> Reader<'f> {
         self.settings_text.push_str(&later.settings_text);
         self.prusa_stats.times.append(&mut later.prusa_stats.times);
         self.prusa_settings.extend(later.prusa_settings.drain());
-        // The last retraction is the file's: the later half's, if it made one.
+        // The last retraction is the file's: the later piece's, if it made one.
         self.retraction = later.retraction.or(self.retraction);
         let Carried { state, outer_wall, want_first_z, prusa, in_prusa_config, fan_off_at } = later.carried();
         (self.state, self.outer_wall, self.want_first_z) = (state, outer_wall, want_first_z);
