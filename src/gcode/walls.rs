@@ -4,25 +4,33 @@
 
 use glam::DVec3;
 
-/// The sample is thinned, its windows doubled, when it reaches this many segments: it keeps
-/// between about half of it and all of it. Files with fewer wall lines keep them all.
+/// The sample is thinned, its level raised, when it reaches this many segments: it keeps about
+/// half of it to all of it. Files with fewer wall lines keep them all.
 const MOST_KEPT: usize = 8192;
 
-/// The sample is the first wall line (all its segments: an arc has several) in each window of
-/// `2^window_bits` bytes of the file. Windows are where lines are, not how many came before, so
-/// two halves of a file read apart sample as the whole file read at once does: the first line of
-/// a doubled window is the first of its first non-empty half, which the finer sample holds.
+/// The sample is every wall line (all its segments: an arc has several) whose level is at least
+/// the sample's: a line's level is the number of trailing zero bits of a hash of where it starts
+/// in the file, so each level up keeps a random half of the lines, spread over every wall alike.
+/// A line's level depends on nothing but its place, so pieces of a file read apart sample as the
+/// whole file read at once does. (The first line of each window of the file, tried before, kept
+/// mostly the first line of each layer's wall: its Z seam, the same spot on every layer.)
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct OuterWalls {
     /// The box around every wall point of the print, in G-code coordinates.
     pub bounds: Option<(DVec3, DVec3)>,
     /// In print order.
     pub sample: Vec<[DVec3; 2]>,
-    /// Where the line of each sampled segment starts in the file.
-    lines: Vec<usize>,
+    /// The level of each sampled segment's line.
+    levels: Vec<u8>,
     /// Segments seen.
     pub count: usize,
-    window_bits: u32,
+    level: u8,
+}
+
+/// The level of the line that starts at byte `line`: the leading zeros of its Fibonacci hash,
+/// whose top bits are well mixed (one multiplication: it runs on every wall segment).
+fn level_of(line: usize) -> u8 {
+    (line as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15).leading_zeros().min(63) as u8
 }
 
 impl OuterWalls {
@@ -34,9 +42,10 @@ impl OuterWalls {
             *hi = hi.max(p);
         }
         self.count += 1;
-        if self.keeps(self.lines.last().copied(), line) {
+        let level = level_of(line);
+        if level >= self.level {
             self.sample.push(segment);
-            self.lines.push(line);
+            self.levels.push(level);
             self.thin();
         }
     }
@@ -48,59 +57,41 @@ impl OuterWalls {
             (a, b) => a.or(b),
         };
         self.count += later.count;
-        self.window_bits = self.window_bits.max(later.window_bits);
+        self.level = self.level.max(later.level);
         self.sample.extend(later.sample);
-        self.lines.extend(later.lines);
-        self.rethin();
+        self.levels.extend(later.levels);
+        self.keep_from(self.level);
         self.thin();
     }
 
-    /// Whether a segment of the line at `line` joins a sample whose last line is `last`.
-    fn keeps(&self, last: Option<usize>, line: usize) -> bool {
-        last.is_none_or(|last| last == line || last >> self.window_bits != line >> self.window_bits)
-    }
-
-    /// Widens the windows to the narrowest that leave the sample under its bound, and thins it
-    /// once. A line stays at width `2^b` when it is the first or its start differs from the
-    /// previous line's at bit `b` or above, so the highest differing bit of each pair of lines
-    /// tells how many segments every width keeps (doubling a step at a time, each piece of a
-    /// file climbed a dozen widths, reading its sample a dozen times).
+    /// Raises the level to the lowest that leaves the sample under its bound, counted at once
+    /// from the levels it holds, and thins it to that.
     fn thin(&mut self) {
         if self.sample.len() < MOST_KEPT {
             return;
         }
-        // Segments by the highest bit where their line's start differs from the line before
-        // (an arc's chords share their line's); the first line's stay at every width.
-        let mut by_bit = [0usize; 64];
-        let mut bit = None;
-        for (i, &line) in self.lines.iter().enumerate() {
-            if i > 0 && self.lines[i - 1] != line {
-                bit = Some(63 - (self.lines[i - 1] ^ line).leading_zeros() as usize);
-            }
-            if let Some(bit) = bit {
-                by_bit[bit] += 1;
-            }
+        let mut at_level = [0usize; 64];
+        self.levels.iter().for_each(|&l| at_level[l as usize] += 1);
+        let (mut level, mut kept) = (0, self.sample.len());
+        while level < 63 && (level <= self.level as usize || kept >= MOST_KEPT) {
+            kept -= at_level[level];
+            level += 1;
         }
-        let (mut bits, mut kept) = (0, self.sample.len());
-        while bits < 63 && (bits <= self.window_bits as usize || kept >= MOST_KEPT) {
-            kept -= by_bit[bits];
-            bits += 1;
-        }
-        self.window_bits = bits as u32;
-        self.rethin();
+        self.keep_from(level as u8);
     }
 
-    /// Keeps the first line of each window, in place.
-    fn rethin(&mut self) {
-        let mut kept: usize = 0;
-        for i in 0..self.lines.len() {
-            if self.keeps(kept.checked_sub(1).map(|k| self.lines[k]), self.lines[i]) {
-                self.lines[kept] = self.lines[i];
+    /// Keeps the segments whose line's level is `level` or more, in order.
+    fn keep_from(&mut self, level: u8) {
+        self.level = level;
+        let mut kept = 0;
+        for i in 0..self.levels.len() {
+            if self.levels[i] >= level {
+                self.levels[kept] = self.levels[i];
                 self.sample[kept] = self.sample[i];
                 kept += 1;
             }
         }
-        self.lines.truncate(kept);
+        self.levels.truncate(kept);
         self.sample.truncate(kept);
     }
 }
@@ -109,37 +100,16 @@ impl OuterWalls {
 mod tests {
     use super::*;
 
-    fn walls(lines: std::ops::Range<usize>) -> OuterWalls {
-        let mut walls = OuterWalls::default();
-        for i in lines {
-            walls.push([at(i), at(i + 1)], 30 * i);
-        }
-        walls
-    }
-
     fn at(i: usize) -> DVec3 {
         DVec3::new(i as f64, 0.0, 0.0)
     }
 
-    #[test]
-    fn the_sample_stays_small_even_and_the_bounds_whole() {
-        let walls = walls(0..100_000);
-        assert_eq!(walls.count, 100_000);
-        assert_eq!(walls.bounds, Some((at(0), at(100_000))));
-        assert!((MOST_KEPT / 2..MOST_KEPT).contains(&walls.sample.len()), "{}", walls.sample.len());
-        // Evenly spread: the first line of every window, lines 30 bytes apart.
-        let lines_a_window = (1usize << walls.window_bits).div_ceil(30);
-        let gaps: Vec<f64> = walls.sample.windows(2).map(|w| w[1][0].x - w[0][0].x).collect();
-        assert!(gaps.iter().all(|g| (*g - lines_a_window as f64).abs() <= 1.0), "{gaps:?}");
-        assert!(walls.sample.last().unwrap()[0].x > 100_000.0 - 2.0 * lines_a_window as f64);
-    }
-
-    #[test]
-    fn the_windows_are_the_narrowest_that_keep_the_sample_under_its_bound() {
-        // Walls come in clusters, a few kilobytes of every layer, some lines arcs of chords.
+    /// Walls as slicers write them, a cluster of lines in every layer, some lines arcs of chords:
+    /// each segment's layer and place in its layer's wall (x), and where its line starts.
+    fn layered_walls(layers: std::ops::Range<usize>) -> (OuterWalls, Vec<usize>) {
         let mut walls = OuterWalls::default();
         let mut starts = Vec::new();
-        for layer in 0..3000 {
+        for layer in layers {
             for k in 0..100 {
                 let line = layer * 34_000 + k * 31;
                 for _ in 0..1 + usize::from(k % 17 == 0) * 5 {
@@ -148,30 +118,43 @@ mod tests {
                 }
             }
         }
-        // The first line of each window, with all its segments, counted from every segment.
-        let segments_kept = |bits: u32| {
-            let mut last = None;
-            let mut kept = 0;
-            for &line in &starts {
-                if last.is_none_or(|l: usize| l == line || l >> bits != line >> bits) {
-                    kept += 1;
-                    last = Some(line);
-                }
-            }
-            kept
-        };
-        let bits = walls.window_bits;
-        assert_eq!(walls.sample.len(), segments_kept(bits));
-        assert!(walls.sample.len() < MOST_KEPT);
-        assert!(segments_kept(bits - 1) >= MOST_KEPT, "one step narrower keeps {}", segments_kept(bits - 1));
+        (walls, starts)
     }
 
     #[test]
-    fn halves_sampled_apart_append_to_the_whole_sample() {
-        for split in [0, 1, 5_000, 33_333, 70_001, 99_999, 100_000] {
-            let mut first = walls(0..split);
-            first.append(walls(split..100_000));
-            assert_eq!(first, walls(0..100_000), "split at line {split}");
+    fn the_sample_stays_small_and_spread_over_the_walls_and_the_bounds_whole() {
+        let (walls, _) = layered_walls(0..3000);
+        assert_eq!(walls.count, 3000 * (100 + 6 * 5));
+        assert_eq!(walls.bounds, Some((at(0), at(100))));
+        assert!((MOST_KEPT / 3..MOST_KEPT).contains(&walls.sample.len()), "{}", walls.sample.len());
+        // Every place along a layer's wall is sampled about as often as any other: none of the
+        // hundred holds more than three times its share, nor less than a third of it.
+        let mut by_place = [0usize; 100];
+        walls.sample.iter().for_each(|s| by_place[s[0].x as usize] += 1);
+        let share = walls.sample.len() as f64 / 130.0; // arcs' lines have six segments
+        for (k, n) in by_place.iter().enumerate() {
+            let weight = if k % 17 == 0 { 6.0 } else { 1.0 };
+            let ratio = *n as f64 / (share * weight);
+            assert!((1.0 / 3.0..3.0).contains(&ratio), "place {k}: {n} sampled, {ratio:.2} of its share");
+        }
+    }
+
+    #[test]
+    fn the_level_is_the_lowest_that_keeps_the_sample_under_its_bound() {
+        let (walls, starts) = layered_walls(0..3000);
+        let kept = |level: u8| starts.iter().filter(|l| level_of(**l) >= level).count();
+        assert_eq!(walls.sample.len(), kept(walls.level));
+        assert!(walls.sample.len() < MOST_KEPT);
+        assert!(kept(walls.level - 1) >= MOST_KEPT, "a level lower keeps {}", kept(walls.level - 1));
+    }
+
+    #[test]
+    fn pieces_sampled_apart_append_to_the_whole_sample() {
+        let (whole, _) = layered_walls(0..3000);
+        for split in [0, 1, 5, 333, 1700, 2999, 3000] {
+            let (mut first, _) = layered_walls(0..split);
+            first.append(layered_walls(split..3000).0);
+            assert_eq!(first, whole, "split at layer {split}");
         }
     }
 }
