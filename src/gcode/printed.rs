@@ -13,6 +13,8 @@ use std::collections::HashMap;
 pub struct PrintedTop {
     origin: DVec2,
     cell: f64,
+    /// Cells per mm: rows and columns are found by multiplying, not dividing, on every row.
+    per_mm: f64,
     nx: usize,
     ny: usize,
     top: Vec<f32>,
@@ -37,7 +39,8 @@ impl PrintedTop {
         let size = box_hi - box_lo;
         let cell = CELL_MM.max((size.x * size.y / MAX_CELLS as f64).sqrt());
         let (nx, ny) = (((size.x / cell).ceil() as usize).max(1), ((size.y / cell).ceil() as usize).max(1));
-        let empty = || PrintedTop { origin: box_lo, cell, nx, ny, top: vec![f32::NEG_INFINITY; nx * ny] };
+        let empty =
+            || PrintedTop { origin: box_lo, cell, per_mm: 1.0 / cell, nx, ny, top: vec![f32::NEG_INFINITY; nx * ny] };
         let in_range: Vec<&LayerSpan> = layers.iter().filter(|l| l.z >= z_lo && l.z <= z_hi).collect();
         let layers = distinct(file, &in_range);
         let draw = |layers: &[&LayerSpan]| {
@@ -77,13 +80,13 @@ impl PrintedTop {
         }
         let z = a.z.max(b.z) as f32;
         // A bead asks for three of these on every row of cells it covers.
-        let row = |v: f64| first_at_or_after((v - self.origin.y) / self.cell - 0.5);
+        let row = |v: f64| first_at_or_after((v - self.origin.y) * self.per_mm - 0.5);
         let (y0, y1) = (row(lo.y), row(hi.y).min(self.ny));
-        let d = b2 - a2;
+        let capsule = Capsule::new(a2, b2, half);
         for cy in y0..y1 {
             let y = self.origin.y + (cy as f64 + 0.5) * self.cell;
-            let Some((x_lo, x_hi)) = capsule_row(a2, d, half, y) else { continue };
-            let column = |v: f64| (v - self.origin.x) / self.cell - 0.5;
+            let Some((x_lo, x_hi)) = capsule.row(y) else { continue };
+            let column = |v: f64| (v - self.origin.x) * self.per_mm - 0.5;
             let (x0, x1) = (first_at_or_after(column(x_lo)), first_after(column(x_hi)));
             for cx in x0..x1.min(self.nx) {
                 let slot = &mut self.top[cy * self.nx + cx];
@@ -94,7 +97,7 @@ impl PrintedTop {
 
     /// The printed top at bed point `p`, if plastic was laid there.
     pub fn at(&self, p: DVec2) -> Option<f64> {
-        let rel = (p - self.origin) / self.cell;
+        let rel = (p - self.origin) * self.per_mm;
         if rel.x < 0.0 || rel.y < 0.0 {
             return None;
         }
@@ -142,46 +145,84 @@ fn distinct<'l>(file: &[u8], layers: &[&'l LayerSpan]) -> Vec<&'l LayerSpan> {
     kept
 }
 
-/// Where the capsule of radius `half` around segment a..a+d meets the line at height `y`.
-fn capsule_row(a: DVec2, d: DVec2, half: f64, y: f64) -> Option<(f64, f64)> {
-    let mut span: Option<(f64, f64)> = None;
-    let mut join = |lo: f64, hi: f64| {
-        if lo <= hi {
-            span = Some(span.map_or((lo, hi), |(l, h)| (l.min(lo), h.max(hi))));
-        }
-    };
-    for end in [a, a + d] {
-        let dy = y - end.y;
-        if dy.abs() <= half {
-            let s = (half * half - dy * dy).sqrt();
-            join(end.x - s, end.x + s);
+/// A bead's outline, the capsule of radius `half` around a segment, with its lines' slopes
+/// worked out once: a bead crosses up to hundreds of rows of cells, and four divisions a row
+/// were the most of the printed-top pass.
+struct Capsule {
+    ends: [DVec2; 2],
+    half: f64,
+    /// Within `half` of the segment's line, and between its ends.
+    band: Strip,
+    between: Strip,
+}
+
+/// Where the row at height y crosses a strip: from `x0 + (y - y0) · slope + lo` to `… + hi`; or,
+/// for a strip along the rows, everywhere or nowhere, as `lo <= (y - y0) · slope <= hi`.
+enum Strip {
+    Slanted { y0: f64, x0: f64, slope: f64, lo: f64, hi: f64 },
+    Level { y0: f64, slope: f64, lo: f64, hi: f64 },
+}
+
+impl Strip {
+    fn row(&self, y: f64) -> Option<(f64, f64)> {
+        match *self {
+            Strip::Slanted { y0, x0, slope, lo, hi } => {
+                let x = x0 + (y - y0) * slope;
+                Some((x + lo, x + hi))
+            }
+            Strip::Level { y0, slope, lo, hi } => {
+                let v = (y - y0) * slope;
+                (lo <= v && v <= hi).then_some((f64::NEG_INFINITY, f64::INFINITY))
+            }
         }
     }
-    let len = d.length();
-    if len > 0.0 {
-        let n = d / len;
+}
+
+impl Capsule {
+    fn new(a: DVec2, b: DVec2, half: f64) -> Self {
+        let d = b - a;
+        let len = d.length();
+        let n = if len > 0.0 { d / len } else { DVec2::X };
         // Within `half` of the line: |(x - a.x) n.y - (y - a.y) n.x| <= half.
-        let (band_lo, band_hi) = if n.y.abs() > 1e-12 {
-            let c = (y - a.y) * n.x;
-            let (p, q) = ((c - half) / n.y + a.x, (c + half) / n.y + a.x);
-            (p.min(q), p.max(q))
-        } else if ((y - a.y) * n.x).abs() <= half {
-            (f64::NEG_INFINITY, f64::INFINITY)
+        let band = if n.y.abs() > 1e-12 {
+            let w = half / n.y.abs();
+            Strip::Slanted { y0: a.y, x0: a.x, slope: n.x / n.y, lo: -w, hi: w }
         } else {
-            (1.0, 0.0)
+            Strip::Level { y0: a.y, slope: n.x, lo: -half, hi: half }
         };
-        // Between the ends: 0 <= ((x - a.x) d.x + (y - a.y) d.y) <= |d|².
-        let (t_lo, t_hi) = if d.x.abs() > 1e-12 {
-            let base = (y - a.y) * d.y;
-            let (p, q) = ((-base) / d.x + a.x, (len * len - base) / d.x + a.x);
-            (p.min(q), p.max(q))
+        // Between the ends: 0 <= (x - a.x) d.x + (y - a.y) d.y <= |d|² (nowhere for a point:
+        // its ends' circles are the whole bead).
+        let between = if len == 0.0 {
+            Strip::Level { y0: 0.0, slope: 0.0, lo: 1.0, hi: 0.0 }
+        } else if d.x.abs() > 1e-12 {
+            let reach = len * len / d.x;
+            Strip::Slanted { y0: a.y, x0: a.x, slope: -d.y / d.x, lo: reach.min(0.0), hi: reach.max(0.0) }
         } else {
-            let t = (y - a.y) * d.y;
-            if (0.0..=len * len).contains(&t) { (f64::NEG_INFINITY, f64::INFINITY) } else { (1.0, 0.0) }
+            Strip::Level { y0: a.y, slope: d.y, lo: 0.0, hi: len * len }
         };
-        join(band_lo.max(t_lo), band_hi.min(t_hi));
+        Capsule { ends: [a, b], half, band, between }
     }
-    span
+
+    /// Where the capsule meets the line at height `y`: the ends' circles and the body between.
+    fn row(&self, y: f64) -> Option<(f64, f64)> {
+        let mut span: Option<(f64, f64)> = None;
+        let mut join = |lo: f64, hi: f64| {
+            if lo <= hi {
+                span = Some(span.map_or((lo, hi), |(l, h)| (l.min(lo), h.max(hi))));
+            }
+        };
+        for end in self.ends {
+            let dy = y - end.y;
+            if dy.abs() <= self.half {
+                let s = (self.half * self.half - dy * dy).sqrt();
+                join(end.x - s, end.x + s);
+            }
+        }
+        if let (Some((band_lo, band_hi)), Some((t_lo, t_hi))) = (self.band.row(y), self.between.row(y)) {
+            join(band_lo.max(t_lo), band_hi.min(t_hi));
+        }
+        span
+    }
 }
 
 #[cfg(test)]
