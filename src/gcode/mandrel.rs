@@ -908,6 +908,40 @@ mod tests {
         }
     }
 
+    /// A file big enough to be cut by itself (the example slice's layers repeated to 12 MB, as
+    /// the bench makes its 100 MB one) is cut, every piece is joined on, and the mandrel is the
+    /// one a single pass reads.
+    #[test]
+    fn a_big_file_is_read_in_pieces_as_one_pass_reads_it() {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/saddle.gcode")).unwrap();
+        let first = text.find("\n;LAYER:0\n").unwrap() + 1;
+        let end = text.rfind(";TIME_ELAPSED:").unwrap();
+        let end = end + text[end..].find('\n').unwrap() + 1;
+        let mut file = text[..first].to_string();
+        let mut n = 0;
+        while file.len() < 12 << 20 {
+            for line in text[first..end].split_inclusive('\n') {
+                if line.starts_with(";LAYER:") {
+                    file.push_str(&format!(";LAYER:{n}\n"));
+                    n += 1;
+                } else {
+                    file.push_str(line);
+                }
+            }
+        }
+        file.push_str(&text[end..]);
+        let seams = pieces::seams(file.as_bytes());
+        if rayon::current_num_threads() < 2 {
+            assert!(seams.is_empty(), "one core: one pass");
+            return;
+        }
+        assert!(!seams.is_empty(), "a 12 MB file is cut");
+        let (in_pieces, joined) = Mandrel::read_as(file.as_bytes(), true, &seams).unwrap();
+        assert_eq!(joined, seams.len(), "every piece joined on");
+        assert!(in_pieces == Mandrel::read_as(file.as_bytes(), true, &[]).unwrap().0);
+        assert!(Mandrel::read(file.as_bytes()).unwrap() == in_pieces);
+    }
+
     #[test]
     fn skimming_reads_every_real_file_as_running_it_in_full_does() {
         for file in real_files() {
