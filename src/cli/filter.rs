@@ -130,7 +130,7 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
     // scanned mandrel of millions of facets takes longer than a big G-code. Errors are still told
     // G-code first. Both are jobs of the one pool, whose cores share out the G-code's pieces and
     // the index's work: from a thread of its own, a small mesh's index waited behind the pieces
-    // (0.06 s for 2,496 facets, longer than the G-code on some runs).
+    // (0.035–0.06 s for 2,496 facets, as long as the G-code took).
     // The mesh's clock starts before its job does, so that the wait for a core is counted.
     let laps = Laps::start();
     let (gcode, meshed) = rayon::join(

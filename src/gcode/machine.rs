@@ -88,7 +88,7 @@ pub fn moves(text: &[u8], mut state: MachineState) -> impl Iterator<Item = Move>
 }
 
 /// A command's words after its first, by letter: the first value of each.
-pub struct Values([f64; 26]);
+struct Values([f64; 26]);
 
 impl Default for Values {
     fn default() -> Self {
@@ -98,7 +98,7 @@ impl Default for Values {
 
 impl Values {
     /// Keeps `value` for `letter` (an upper-case ASCII letter) unless it has one already.
-    pub fn first(&mut self, letter: u8, value: f64) {
+    fn first(&mut self, letter: u8, value: f64) {
         let slot = &mut self.0[(letter - b'A') as usize];
         if slot.is_nan() {
             *slot = value;
@@ -152,9 +152,9 @@ impl MachineState {
         self.perform(letter, number, &values)
     }
 
-    /// Runs a command whose words are already read: what [`MachineState::execute`] does once it has
-    /// read them, and what a reader that read them its own way does.
-    pub fn perform(&mut self, letter: u8, number: f64, values: &Values) -> Action {
+    /// Runs a command whose words are read (a reader that finds a plain move's words its own way
+    /// runs it with [`MachineState::go`]).
+    fn perform(&mut self, letter: u8, number: f64, values: &Values) -> Action {
         let get = |axis: u8| values.get(axis);
         match (letter, number as i64) {
             (b'G', 0..=3) if number.fract() == 0.0 => {
@@ -203,9 +203,7 @@ impl MachineState {
             _ => Action::Other,
         }
     }
-}
 
-impl MachineState {
     /// Runs a `G0`–`G3` (`rapid` for `G0`) with its X, Y, Z, E and F: the one account of what a
     /// move does, for readers that find its words their own way too.
     pub fn go(&mut self, rapid: bool, [x, y, z, e, f]: [Option<f64>; 5], arc: Option<Arc>) -> Move {
