@@ -86,6 +86,9 @@ impl Underside {
     }
 }
 
+/// A micrometre's grace: the surface under the tip itself touches the cone's point.
+const GRACE_MM: f64 = 1e-3;
+
 /// Within this plane distance of the nozzle's axis, the mandrel is checked at the path's points
 /// (every `--max-segment`); beyond it, at every position of the nozzle along the path. Near the
 /// axis the mandrel is the surface the nozzle follows a layer height above, where a bound over a
@@ -117,19 +120,26 @@ impl Sweep {
 }
 
 /// How far the mandrel reaches into the head at any nozzle position of `sweep`, and into which
-/// part; `None` when it stays clear.
+/// part, when that is more than `beat` (a micrometre's grace to tell a collision, or the worst
+/// found so far when only a worse one matters); `None` otherwise.
 ///
 /// A mandrel point at plane distance r from the sweep's tip is at least r − reach from the axis
 /// at any of its positions, and the head is never lower than its lowest: beyond [`NEAR_AXIS`],
 /// the head's underside is taken `reach` narrower and at the lowest tip, which bounds every
 /// position. The bound is above the truth by up to `reach` (1 / tan of the cone's angle, plus the
 /// path's rise): a caller refines with shorter sweeps where it reports a collision.
+///
+/// Facets and cells that cannot reach `beat` into the head are passed over: no point of them can
+/// be deeper than their highest point less the head's lowest underside at their nearest, and on
+/// a mandrel that rises into the head a point's twenty-odd refining sweeps each met hundreds of
+/// facets that could not beat the first.
 pub fn intrusion(
     index: &PlanarIndex,
     mesh: &Mesh,
     frame: &Frame,
     under: &Underside,
     sweep: Sweep,
+    beat: f64,
 ) -> Option<(f64, &'static str)> {
     let q = frame.to_plane(sweep.tip);
     let tip_depth = frame.depth(sweep.tip);
@@ -144,24 +154,30 @@ pub fn intrusion(
         }
     };
     let mut worst: Option<(f64, &'static str)> = None;
-    index.triangles_above(q, low, under.radius + shift, envelope, |id| {
-        let corners = mesh.triangles[id as usize].corners();
-        // The facet's highest corner at the facet's nearest: if that stays below the head,
-        // so does all of it.
-        let plane = corners.map(|p| frame.to_plane(p));
-        let (lo, hi) = (plane[0].min(plane[1]).min(plane[2]), plane[0].max(plane[1]).max(plane[2]));
-        let highest = corners.iter().map(|p| low - frame.depth(*p)).fold(f64::NEG_INFINITY, f64::max);
-        if highest <= envelope(q.clamp(lo, hi).distance(q)) + 1e-3 {
-            return;
-        }
-        for p in samples(frame, &corners, &plane, q, under.cone_radius, under.radius, shift) {
-            let (depth, part) = above(p, frame.to_plane(p).distance(q));
-            // A micrometre's grace: the surface under the tip itself touches the cone's point.
-            if depth > 1e-3 && worst.is_none_or(|(w, _)| depth > w) {
-                worst = Some((depth, part));
+    index.triangles_above(
+        q,
+        low,
+        under.radius + shift,
+        |r| envelope(r) + beat,
+        |id| {
+            let corners = mesh.triangles[id as usize].corners();
+            // The facet's highest corner at the facet's nearest: if that stays less than the depth to
+            // beat into the head, so does all of it.
+            let plane = corners.map(|p| frame.to_plane(p));
+            let (lo, hi) = (plane[0].min(plane[1]).min(plane[2]), plane[0].max(plane[1]).max(plane[2]));
+            let highest = corners.iter().map(|p| low - frame.depth(*p)).fold(f64::NEG_INFINITY, f64::max);
+            let to_beat = worst.map_or(beat, |(w, _)| w);
+            if highest <= envelope(q.clamp(lo, hi).distance(q)) + to_beat {
+                return;
             }
-        }
-    });
+            for p in samples(frame, &corners, &plane, q, under.cone_radius, under.radius, shift) {
+                let (depth, part) = above(p, frame.to_plane(p).distance(q));
+                if depth > worst.map_or(beat, |(w, _)| w) {
+                    worst = Some((depth, part));
+                }
+            }
+        },
+    );
     worst
 }
 
@@ -270,7 +286,7 @@ mod tests {
             let tip = run.point + DVec3::Z * 0.2;
             let at_the_point = Sweep { tip, reach: 0.0, lowest_depth: frame.depth(tip) };
             assert_eq!(
-                intrusion(&index, &mesh, &frame, &head.underside(), at_the_point),
+                intrusion(&index, &mesh, &frame, &head.underside(), at_the_point, GRACE_MM),
                 None,
                 "clear at the points themselves"
             );
@@ -338,7 +354,7 @@ pub fn check(
                 [point.checked_sub(1), Some(point + 1)].map(|i| i.and_then(|i| runs[run].get(i)).map(tip_of));
             let slope = slope_deg(hit, frame);
             let whole = Sweep::halfway(frame, tip, neighbours.into_iter().flatten());
-            let intrusion = intrusion(index, mesh, frame, &under, whole)
+            let intrusion = intrusion(index, mesh, frame, &under, whole, GRACE_MM)
                 .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours));
             let too_steep = slope > max_slope_deg + 1e-9;
             let problem = (intrusion.is_some() || too_steep).then_some(Problem {
@@ -382,8 +398,9 @@ fn refined(
         for k in 0..=steps {
             let ends = [at(k.saturating_sub(1)), at(k + 1)];
             let sweep = Sweep::halfway(frame, at(k), ends.into_iter());
-            if let Some(found) = intrusion(index, mesh, frame, under, sweep) {
-                worst = worst.filter(|w| w.0 >= found.0).or(Some(found));
+            // Only a sweep that goes deeper than the worst so far changes the answer.
+            if let Some(found) = intrusion(index, mesh, frame, under, sweep, worst.map_or(GRACE_MM, |w| w.0)) {
+                worst = Some(found);
             }
         }
     }
