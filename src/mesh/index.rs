@@ -89,11 +89,12 @@ thread_local! {
     /// every point had the two cores queueing on the allocator's lock (the head checks of 16k
     /// points took 0.065 s on two threads against 0.047 s on one). Taken out while in use, so a
     /// nested call would only allocate its own.
-    static ABOVE: std::cell::Cell<AboveLists> = const { std::cell::Cell::new((Vec::new(), Vec::new())) };
+    static ABOVE: std::cell::Cell<AboveLists> = const { std::cell::Cell::new((Vec::new(), Vec::new(), Vec::new())) };
 }
 
-/// The pyramid nodes still to look at (level, x, y), and the triangles found.
-type AboveLists = (Vec<(usize, usize, usize)>, Vec<u32>);
+/// The pyramid nodes still to look at (level, x, y), the records found, and a bit for each
+/// record of the index, set while it is among them.
+type AboveLists = (Vec<(usize, usize, usize)>, Vec<u32>, Vec<u64>);
 
 /// Points one core casts in turn, asking memory ahead along the path.
 pub const CHUNK: usize = 4096;
@@ -341,9 +342,10 @@ impl PlanarIndex {
         visit: impl FnMut(u32),
     ) {
         let g = &self.grid;
-        let (mut stack, mut found) = ABOVE.take();
+        let (mut stack, mut found, mut seen) = ABOVE.take();
         stack.clear();
         found.clear();
+        seen.resize(seen.len().max(self.flat.len().div_ceil(64)), 0);
         stack.push((g.highest.len() - 1, 0, 0));
         while let Some((level, x, y)) = stack.pop() {
             let l = &g.highest[level];
@@ -358,7 +360,15 @@ impl PlanarIndex {
                 continue;
             }
             if level == 0 {
-                found.extend(g.cell(x, y).iter().map(|&id| self.flat[id as usize].triangle));
+                // A record is filed in every cell its box touches: each is found once (sorting
+                // the found list to drop repeats was half the head checks' time on a dome).
+                for &id in g.cell(x, y) {
+                    let (word, bit) = (id as usize / 64, 1u64 << (id % 64));
+                    if seen[word] & bit == 0 {
+                        seen[word] |= bit;
+                        found.push(id);
+                    }
+                }
                 continue;
             }
             let below = &g.highest[level - 1];
@@ -369,11 +379,11 @@ impl PlanarIndex {
                 }
             }
         }
-        // A triangle is filed in every cell its box touches: each is visited once.
-        found.sort_unstable();
-        found.dedup();
-        found.iter().copied().for_each(visit);
-        ABOVE.set((stack, found));
+        for &id in &found {
+            seen[id as usize / 64] = 0;
+        }
+        found.iter().map(|&id| self.flat[id as usize].triangle).for_each(visit);
+        ABOVE.set((stack, found, seen));
     }
 
     /// The distance from `p` to the nearest facet, if one lies within `radius`.
