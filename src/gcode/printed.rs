@@ -11,13 +11,19 @@ use std::collections::HashMap;
 
 /// The highest printed bead top over a grid of the bed, within a box of interest.
 pub struct PrintedTop {
+    grid: Grid,
+    top: Vec<f32>,
+}
+
+/// Where the cells lie: `nx` by `ny` of them, `cell` mm square, from `origin`.
+#[derive(Clone, Copy)]
+struct Grid {
     origin: DVec2,
     cell: f64,
     /// Cells per mm: rows and columns are found by multiplying, not dividing, on every row.
     per_mm: f64,
     nx: usize,
     ny: usize,
-    top: Vec<f32>,
 }
 
 /// Fine enough to see every bead's edge, coarse enough for a big box.
@@ -28,6 +34,11 @@ impl PrintedTop {
     /// Rasterises every extrusion of the layers ending between `z_lo` and `z_hi` that passes
     /// within `box_lo..box_hi` (bed XY), each bead `line_width` wide. Only those layers are read
     /// again: a bead far below the surface under the pattern is covered by the ones above it.
+    ///
+    /// The grid's rows are shared out in one band a core, each band drawing every layer's beads
+    /// into its own rows: each core reads the layers again, which costs less than the rows it
+    /// leaves to the other (a tall print's hundreds of layers under a big pattern were drawn on
+    /// one core, once the grid was too big for a second copy of it).
     pub fn read(
         file: &[u8],
         layers: &[LayerSpan],
@@ -39,28 +50,46 @@ impl PrintedTop {
         let size = box_hi - box_lo;
         let cell = CELL_MM.max((size.x * size.y / MAX_CELLS as f64).sqrt());
         let (nx, ny) = (((size.x / cell).ceil() as usize).max(1), ((size.y / cell).ceil() as usize).max(1));
-        let empty =
-            || PrintedTop { origin: box_lo, cell, per_mm: 1.0 / cell, nx, ny, top: vec![f32::NEG_INFINITY; nx * ny] };
+        let grid = Grid { origin: box_lo, cell, per_mm: 1.0 / cell, nx, ny };
         let in_range: Vec<&LayerSpan> = layers.iter().filter(|l| l.z >= z_lo && l.z <= z_hi).collect();
         let layers = distinct(file, &in_range);
-        let draw = |layers: &[&LayerSpan]| {
-            let mut printed = empty();
-            for layer in layers {
-                printed.draw_layer(file, layer, line_width / 2.0, box_lo, box_hi);
+        let mut top = vec![f32::NEG_INFINITY; nx * ny];
+        let rows_a_band = ny.div_ceil(rayon::current_num_threads().max(1));
+        top.par_chunks_mut(rows_a_band * nx).enumerate().for_each(|(k, cells)| {
+            let first = k * rows_a_band;
+            let mut band = Band { grid, rows: first..first + cells.len() / nx, top: cells };
+            for layer in &layers {
+                band.draw_layer(file, layer, line_width / 2.0, box_lo, box_hi);
             }
-            printed
-        };
-        // Two halves of the layers on two cores, each into its own grid, when a second grid is
-        // small; the higher top of the two is the same whichever bead was drawn first.
-        if nx * ny > MAX_CELLS / 4 || layers.len() < 4 {
-            return draw(&layers);
-        }
-        let (first, second) = layers.split_at(layers.len() / 2);
-        let (mut printed, other) = rayon::join(|| draw(first), || draw(second));
-        printed.top.iter_mut().zip(other.top).for_each(|(top, other)| *top = top.max(other));
-        printed
+        });
+        PrintedTop { grid, top }
     }
 
+    /// The printed top at bed point `p`, if plastic was laid there.
+    pub fn at(&self, p: DVec2) -> Option<f64> {
+        let g = &self.grid;
+        let rel = (p - g.origin) * g.per_mm;
+        if rel.x < 0.0 || rel.y < 0.0 {
+            return None;
+        }
+        let (cx, cy) = (rel.x as usize, rel.y as usize);
+        if cx >= g.nx || cy >= g.ny {
+            return None;
+        }
+        let top = self.top[cy * g.nx + cx];
+        top.is_finite().then_some(top as f64)
+    }
+}
+
+/// The cells of some of the grid's rows, one core's share of the drawing.
+struct Band<'a> {
+    grid: Grid,
+    rows: std::ops::Range<usize>,
+    /// The rows' cells, row after row.
+    top: &'a mut [f32],
+}
+
+impl Band<'_> {
     fn draw_layer(&mut self, file: &[u8], layer: &LayerSpan, half: f64, box_lo: DVec2, box_hi: DVec2) {
         for step in machine::moves(&file[layer.bytes.clone()], layer.start).filter(Move::lays_bead) {
             for [from, to] in step.segments() {
@@ -69,8 +98,8 @@ impl PrintedTop {
         }
     }
 
-    /// Marks the cells whose centres a bead covers: row by row, the bead (a capsule around the
-    /// segment) meets each row's centre line in one interval.
+    /// Marks the band's cells whose centres a bead covers: row by row, the bead (a capsule
+    /// around the segment) meets each row's centre line in one interval.
     fn bead(&mut self, a: DVec3, b: DVec3, half: f64, box_lo: DVec2, box_hi: DVec2) {
         let (a2, b2) = (a.truncate(), b.truncate());
         let lo = a2.min(b2) - DVec2::splat(half);
@@ -78,35 +107,26 @@ impl PrintedTop {
         if hi.x < box_lo.x || hi.y < box_lo.y || lo.x > box_hi.x || lo.y > box_hi.y {
             return;
         }
-        let z = a.z.max(b.z) as f32;
+        let g = self.grid;
         // A bead asks for three of these on every row of cells it covers.
-        let row = |v: f64| first_at_or_after((v - self.origin.y) * self.per_mm - 0.5);
-        let (y0, y1) = (row(lo.y), row(hi.y).min(self.ny));
+        let row = |v: f64| first_at_or_after((v - g.origin.y) * g.per_mm - 0.5);
+        let (y0, y1) = (row(lo.y).max(self.rows.start), row(hi.y).min(self.rows.end));
+        if y0 >= y1 {
+            return;
+        }
+        let z = a.z.max(b.z) as f32;
         let capsule = Capsule::new(a2, b2, half);
         for cy in y0..y1 {
-            let y = self.origin.y + (cy as f64 + 0.5) * self.cell;
+            let y = g.origin.y + (cy as f64 + 0.5) * g.cell;
             let Some((x_lo, x_hi)) = capsule.row(y) else { continue };
-            let column = |v: f64| (v - self.origin.x) * self.per_mm - 0.5;
+            let column = |v: f64| (v - g.origin.x) * g.per_mm - 0.5;
             let (x0, x1) = (first_at_or_after(column(x_lo)), first_after(column(x_hi)));
-            for cx in x0..x1.min(self.nx) {
-                let slot = &mut self.top[cy * self.nx + cx];
+            let row = (cy - self.rows.start) * g.nx;
+            for cx in x0..x1.min(g.nx) {
+                let slot = &mut self.top[row + cx];
                 *slot = slot.max(z);
             }
         }
-    }
-
-    /// The printed top at bed point `p`, if plastic was laid there.
-    pub fn at(&self, p: DVec2) -> Option<f64> {
-        let rel = (p - self.origin) * self.per_mm;
-        if rel.x < 0.0 || rel.y < 0.0 {
-            return None;
-        }
-        let (cx, cy) = (rel.x as usize, rel.y as usize);
-        if cx >= self.nx || cy >= self.ny {
-            return None;
-        }
-        let top = self.top[cy * self.nx + cx];
-        top.is_finite().then_some(top as f64)
     }
 }
 
