@@ -263,4 +263,25 @@ mod tests {
         assert_eq!(printed.at(DVec2::new(11.0, 10.0)), Some(0.4f32 as f64), "the higher bead on top");
         assert_eq!(printed.at(DVec2::new(25.0, 25.0)), None);
     }
+
+    /// However many cores share out the rows, the tops are the ones a single band draws, and a
+    /// real slice's beads cross the bands' edges.
+    #[test]
+    fn bands_of_rows_draw_what_one_band_draws() {
+        let file = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/saddle.gcode")).unwrap();
+        let mandrel = crate::gcode::Mandrel::read(&file).unwrap();
+        let (lo, hi) = mandrel.outer_walls.bounds.unwrap();
+        let draw = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let printed = pool.install(|| {
+                PrintedTop::read(&file, &mandrel.layer_spans, (0.0, 100.0), lo.truncate(), hi.truncate(), 0.4)
+            });
+            printed.top
+        };
+        let one = draw(1);
+        assert!(one.iter().filter(|t| t.is_finite()).count() > one.len() / 2, "the part covers its box");
+        for threads in [2, 3, 7] {
+            assert!(draw(threads) == one, "{threads} bands");
+        }
+    }
 }
