@@ -715,6 +715,33 @@ mod tests {
         }
     }
 
+    /// A facet filed in many cells is visited once, every facet that may reach above the envelope
+    /// is visited, and the next call, whose marks were cleared, finds them all again.
+    #[test]
+    fn each_facet_that_may_reach_the_head_is_visited_once() {
+        let mut mesh = grid(16, |x, y| 0.1 * x + 0.05 * y);
+        // A roof over the whole grid, in every cell of the index.
+        let (a, b, c) = (Vec3::new(-1.0, -1.0, 5.0), Vec3::new(40.0, -1.0, 5.0), Vec3::new(-1.0, 40.0, 5.0));
+        mesh.triangles.push(Triangle([a, b, c]));
+        let index = PlanarIndex::build(&mesh, down());
+        let visits = |q: DVec2, reach: f64, tip_depth: f64| {
+            let mut seen = Vec::new();
+            index.triangles_above(q, tip_depth, reach, |_| 0.0, |id| seen.push(id));
+            seen
+        };
+        for _ in 0..2 {
+            let mut all = visits(DVec2::splat(8.0), 100.0, 10.0);
+            let found = all.len();
+            all.sort_unstable();
+            all.dedup();
+            assert_eq!(found, all.len(), "a facet visited twice");
+            assert_eq!(all, (0..mesh.triangles.len() as u32).collect::<Vec<_>>(), "every facet rises above the tip");
+        }
+        // Within a millimetre of the tip, the roof among the few nearby.
+        let some = visits(DVec2::splat(8.0), 1.0, 10.0);
+        assert!(some.contains(&(mesh.triangles.len() as u32 - 1)) && some.len() < 50, "{}", some.len());
+    }
+
     #[test]
     fn points_on_edges_and_vertices_hit_at_the_right_height() {
         let mesh = grid(8, |x, y| 0.25 * x + 0.5 * y);
