@@ -58,6 +58,8 @@ fn opens_a_layer(file: &[u8], at: usize) -> bool {
 /// What a reader carries from line to line that changes what later lines mean or make.
 #[derive(PartialEq)]
 pub(super) struct Carried {
+    /// Past the header: a layer marker has been read.
+    in_layers: bool,
     state: Option<super::MachineState>,
     outer_wall: bool,
     want_first_z: bool,
@@ -69,6 +71,7 @@ pub(super) struct Carried {
 impl<'f> Reader<'f> {
     fn carried(&self) -> Carried {
         Carried {
+            in_layers: self.last_layer.is_some(),
             state: self.state,
             outer_wall: self.outer_wall,
             want_first_z: self.want_first_z,
@@ -81,7 +84,7 @@ impl<'f> Reader<'f> {
     /// A reader that starts at a layer marker past the header, with a layer before it, carrying
     /// `carried` from the lines before.
     fn within_layers(full_from: usize, carried: Carried) -> Self {
-        let Carried { state, outer_wall, want_first_z, prusa, in_prusa_config, fan_off_at } = carried;
+        let Carried { in_layers: _, state, outer_wall, want_first_z, prusa, in_prusa_config, fan_off_at } = carried;
         Reader {
             full_from,
             last_layer: Some(0),
@@ -159,7 +162,8 @@ impl<'f> Reader<'f> {
         self.prusa_settings.extend(later.prusa_settings.drain());
         // The last retraction is the file's: the later piece's, if it made one.
         self.retraction = later.retraction.or(self.retraction);
-        let Carried { state, outer_wall, want_first_z, prusa, in_prusa_config, fan_off_at } = later.carried();
+        let Carried { in_layers: _, state, outer_wall, want_first_z, prusa, in_prusa_config, fan_off_at } =
+            later.carried();
         (self.state, self.outer_wall, self.want_first_z) = (state, outer_wall, want_first_z);
         (self.prusa, self.in_prusa_config, self.fan_off_at) = (prusa, in_prusa_config, fan_off_at);
         (self.deferred, self.last_layer, self.layer_end) = (later.deferred, later.last_layer, later.layer_end);
