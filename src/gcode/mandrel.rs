@@ -835,7 +835,7 @@ mod tests {
             1 => number().prop_map(|z| format!("G1 Z{z}")),
             1 => (1000u32..3000, number()).prop_map(|(f, e)| format!("G1 F{f} E{e}")),
             1 => prop::sample::select(vec![
-                ";TYPE:WALL-OUTER", ";TYPE:FILL", ";TYPE:WALL-INNER", "G92 E0", "M83", "M82", "M107", "G10", "G11",
+                ";TYPE:WALL-OUTER", ";TYPE:FILL", ";TYPE:WALL-INNER", "G92 E0", "M83", "M82", "M107", "G10", "G11", ";LAYER:oops",
                 "G1 X1 Y2 E3 ; with a comment", "G1\tX1 Y2", "", "G2 X10 Y10 I5 J0 E1",
             ]).prop_map(String::from),
         ]
