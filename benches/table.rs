@@ -246,6 +246,7 @@ fn main() {
             &format!("≤ {bound:.0} MB"),
         );
     }
+    dome_under_a_big_pattern(dir.path(), binary);
     if let Some(stl) = big_stl {
         let mut args: Vec<std::ffi::OsString> = vec![binary.into()];
         args.extend(filter_args(&stl));
@@ -261,4 +262,61 @@ fn main() {
             );
         }
     }
+}
+
+/// A tall real slice under a big pattern that runs into the head: a CuraEngine slice (as
+/// tests/fixtures/make.sh slices) of a dome 60 mm in radius and 45 mm tall, 224 layers, under a
+/// 100 mm Hilbert curve whose points near the steep rim mostly collide and are left out. The
+/// head checks of those points and the printed top of every layer are what a user waits for
+/// here. Left out when CuraEngine or Cura's machine definitions are not installed.
+fn dome_under_a_big_pattern(dir: &Path, binary: &str) {
+    let defs = Path::new("/usr/share/cura/resources/definitions");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (stl, gcode) = (dir.join("dome.stl"), dir.join("dome.gcode"));
+    let made = Command::new("python3")
+        .arg(root.join("tests/fixtures/dome_stl.py"))
+        .arg(&stl)
+        .args(["60", "5", "40"])
+        .status()
+        .is_ok_and(|s| s.success());
+    let sliced = made
+        && Command::new("CuraEngine")
+            .env("CURA_ENGINE_SEARCH_PATH", format!("{}:/usr/share/cura/resources/extruders", defs.display()))
+            .arg("slice")
+            .arg("-j")
+            .arg(defs.join("creality_ender3.def.json"))
+            .args(["-s", "layer_height=0.2", "-o"])
+            .arg(&gcode)
+            .arg("-l")
+            .arg(&stl)
+            .output()
+            .is_ok_and(|o| o.status.success());
+    if !sliced {
+        eprintln!("(CuraEngine or Cura's definitions are not installed: the table leaves out the dome)");
+        return;
+    }
+    let out = dir.join("dome-out.gcode");
+    let run = || {
+        let status = Command::new(binary)
+            .arg("--mesh")
+            .arg(&stl)
+            .args(["--pattern", "hilbert:order=6,size=100", "--on-collision", "skip"])
+            .arg(&gcode)
+            .arg("-o")
+            .arg(&out)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .unwrap();
+        assert!(status.success());
+    };
+    let filter = median_secs(3, run);
+    let mb = std::fs::metadata(&gcode).unwrap().len() as f64 / 1e6;
+    row(
+        &format!(
+            "the whole filter, a {mb:.1} MB CuraEngine slice of a 45 mm dome under a 100 mm Hilbert curve of order 6, most of whose points near the steep rim go into the head and are left out"
+        ),
+        format!("{filter:.2} s"),
+        String::new(),
+        "",
+    );
 }
