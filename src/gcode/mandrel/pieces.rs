@@ -26,10 +26,10 @@ const GUESS_BYTES: usize = 64 << 10;
 /// marker after each share of its layers. Empty means one pass.
 pub(super) fn seams(file: &[u8]) -> Vec<usize> {
     let threads = rayon::current_num_threads();
-    let Some(first) = first_layer_marker(file).map(|m| m + 1) else { return Vec::new() };
     if file.len() < SPLIT_BYTES || threads < 2 {
         return Vec::new();
     }
+    let Some(first) = first_layer_marker(file).map(|m| m + 1) else { return Vec::new() };
     let layers = (last_layer_marker(file) + 1).saturating_sub(first);
     let pieces = (layers / PIECE_BYTES).clamp(2, 4 * threads);
     let mut seams: Vec<usize> = (1..pieces)
