@@ -8,11 +8,19 @@ use crate::whole_numbers::{first_after, first_at_or_after};
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use std::collections::HashMap;
+use std::ops::Range;
 
-/// The highest printed bead top over a grid of the bed, within a box of interest.
+/// The highest printed bead top in each cell of a grid over the bed, within a box of interest,
+/// worked out for the cells asked about. The beads that pass through the box are filed in the
+/// buckets of cells they may cover, each bucket's highest first, so a cell's top is the first of
+/// its bucket's beads that covers the cell's centre. The filter asks about the cells under the
+/// pattern's path, a few thousand: drawing every bead into every cell of the box first, as this
+/// did, cost more than all the asking (a tall slice's 224 layers drawn into 4M cells took 0.3 s).
 pub struct PrintedTop {
     grid: Grid,
-    top: Vec<f32>,
+    half: f64,
+    beads: Vec<Bead>,
+    buckets: Buckets,
 }
 
 /// Where the cells lie: `nx` by `ny` of them, `cell` mm square, from `origin`.
@@ -20,25 +28,41 @@ pub struct PrintedTop {
 struct Grid {
     origin: DVec2,
     cell: f64,
-    /// Cells per mm: rows and columns are found by multiplying, not dividing, on every row.
+    /// Cells per mm: rows and columns are found by multiplying, not dividing.
     per_mm: f64,
     nx: usize,
     ny: usize,
 }
 
-/// Fine enough to see every bead's edge, coarse enough for a big box.
+/// A bead's segment in bed XY, its top, and the cells its box covers, the only ones it can mark.
+struct Bead {
+    ends: [DVec2; 2],
+    z: f32,
+    columns: Range<u32>,
+    rows: Range<u32>,
+}
+
+/// Square buckets of `side` cells a side, `nx` by `ny`: bucket `k`'s beads are
+/// `beads[starts[k]..starts[k + 1]]`.
+struct Buckets {
+    side: usize,
+    nx: usize,
+    starts: Vec<usize>,
+    beads: Vec<u32>,
+}
+
+/// Fine enough to see every bead's edge.
 const CELL_MM: f64 = 0.05;
-const MAX_CELLS: usize = 16_000_000;
+/// A bucket is about this wide: a few beads of each layer cross it.
+const BUCKET_MM: f64 = 1.0;
+/// Cells and buckets a side at most, whatever the box (a bound for absurd inputs).
+const MAX_CELLS_A_SIDE: f64 = 1e7;
+const MAX_BUCKETS_A_SIDE: usize = 1024;
 
 impl PrintedTop {
-    /// Rasterises every extrusion of the layers ending between `z_lo` and `z_hi` that passes
-    /// within `box_lo..box_hi` (bed XY), each bead `line_width` wide. Only those layers are read
-    /// again: a bead far below the surface under the pattern is covered by the ones above it.
-    ///
-    /// The grid's rows are shared out in one band a core, each band drawing every layer's beads
-    /// into its own rows: each core reads the layers again, which costs less than the rows it
-    /// leaves to the other (a tall print's hundreds of layers under a big pattern were drawn on
-    /// one core, once the grid was too big for a second copy of it).
+    /// Files every extrusion of the layers ending between `z_lo` and `z_hi` that passes within
+    /// `box_lo..box_hi` (bed XY), each bead `line_width` wide. Only those layers are read again:
+    /// a bead far below the surface under the pattern is covered by the ones above it.
     pub fn read(
         file: &[u8],
         layers: &[LayerSpan],
@@ -48,24 +72,21 @@ impl PrintedTop {
         line_width: f64,
     ) -> Self {
         let size = box_hi - box_lo;
-        let cell = CELL_MM.max((size.x * size.y / MAX_CELLS as f64).sqrt());
+        let cell = CELL_MM.max(size.max_element() / MAX_CELLS_A_SIDE);
         let (nx, ny) = (((size.x / cell).ceil() as usize).max(1), ((size.y / cell).ceil() as usize).max(1));
         let grid = Grid { origin: box_lo, cell, per_mm: 1.0 / cell, nx, ny };
+        let half = line_width / 2.0;
         let in_range: Vec<&LayerSpan> = layers.iter().filter(|l| l.z >= z_lo && l.z <= z_hi).collect();
         let layers = distinct(file, &in_range);
-        let mut top = vec![f32::NEG_INFINITY; nx * ny];
-        let rows_a_band = ny.div_ceil(rayon::current_num_threads().max(1));
-        top.par_chunks_mut(rows_a_band * nx).enumerate().for_each(|(k, cells)| {
-            let first = k * rows_a_band;
-            let mut band = Band { grid, rows: first..first + cells.len() / nx, top: cells };
-            for layer in &layers {
-                band.draw_layer(file, layer, line_width / 2.0, box_lo, box_hi);
-            }
-        });
-        PrintedTop { grid, top }
+        let mut beads: Vec<Bead> = layers.par_iter().flat_map_iter(|layer| grid.beads(file, layer, half)).collect();
+        // Highest first, so that each bucket lists its beads highest first.
+        beads.par_sort_by(|a, b| b.z.total_cmp(&a.z));
+        let buckets = Buckets::file(&grid, &beads, half);
+        PrintedTop { grid, half, beads, buckets }
     }
 
-    /// The printed top at bed point `p`, if plastic was laid there.
+    /// The printed top at bed point `p`, if plastic was laid there: the highest bead that covers
+    /// the centre of `p`'s cell.
     pub fn at(&self, p: DVec2) -> Option<f64> {
         let g = &self.grid;
         let rel = (p - g.origin) * g.per_mm;
@@ -76,57 +97,119 @@ impl PrintedTop {
         if cx >= g.nx || cy >= g.ny {
             return None;
         }
-        let top = self.top[cy * g.nx + cx];
-        top.is_finite().then_some(top as f64)
+        let highest = self.buckets.of(cx, cy).iter().map(|&b| &self.beads[b as usize]);
+        highest.into_iter().find(|bead| g.covers(bead, self.half, cx, cy)).map(|bead| bead.z as f64)
     }
 }
 
-/// The cells of some of the grid's rows, one core's share of the drawing.
-struct Band<'a> {
-    grid: Grid,
-    rows: std::ops::Range<usize>,
-    /// The rows' cells, row after row.
-    top: &'a mut [f32],
-}
-
-impl Band<'_> {
-    fn draw_layer(&mut self, file: &[u8], layer: &LayerSpan, half: f64, box_lo: DVec2, box_hi: DVec2) {
+impl Grid {
+    /// A layer's beads that reach a cell of the grid.
+    fn beads(&self, file: &[u8], layer: &LayerSpan, half: f64) -> Vec<Bead> {
+        let mut beads = Vec::new();
         for step in machine::moves(&file[layer.bytes.clone()], layer.start).filter(Move::lays_bead) {
-            for [from, to] in step.segments() {
-                self.bead(from, to, half, box_lo, box_hi);
-            }
+            beads.extend(step.segments().filter_map(|[a, b]| self.bead(a, b, half)));
         }
+        beads
     }
 
-    /// Marks the band's cells whose centres a bead covers: row by row, the bead (a capsule
-    /// around the segment) meets each row's centre line in one interval.
-    fn bead(&mut self, a: DVec3, b: DVec3, half: f64, box_lo: DVec2, box_hi: DVec2) {
+    fn bead(&self, a: DVec3, b: DVec3, half: f64) -> Option<Bead> {
         let (a2, b2) = (a.truncate(), b.truncate());
         let lo = a2.min(b2) - DVec2::splat(half);
         let hi = a2.max(b2) + DVec2::splat(half);
-        if hi.x < box_lo.x || hi.y < box_lo.y || lo.x > box_hi.x || lo.y > box_hi.y {
-            return;
+        // The cells whose centres lie in the bead's box.
+        let first = |v: f64, origin: f64| first_at_or_after((v - origin) * self.per_mm - 0.5);
+        let rows = first(lo.y, self.origin.y)..first(hi.y, self.origin.y).min(self.ny);
+        let columns = first(lo.x, self.origin.x)..first(hi.x, self.origin.x).min(self.nx);
+        let whole = |r: Range<usize>| r.start as u32..r.end as u32;
+        (!rows.is_empty() && !columns.is_empty()).then(|| Bead {
+            ends: [a2, b2],
+            z: a.z.max(b.z) as f32,
+            columns: whole(columns),
+            rows: whole(rows),
+        })
+    }
+
+    /// Whether `bead` (a capsule of radius `half` around its segment) covers the centre of cell
+    /// (cx, cy): the row's centre line meets the capsule in one interval.
+    fn covers(&self, bead: &Bead, half: f64, cx: usize, cy: usize) -> bool {
+        let (cx, cy) = (cx as u32, cy as u32);
+        if !bead.rows.contains(&cy) || !bead.columns.contains(&cx) {
+            return false;
         }
-        let g = self.grid;
-        // A bead asks for three of these on every row of cells it covers.
-        let row = |v: f64| first_at_or_after((v - g.origin.y) * g.per_mm - 0.5);
-        let (y0, y1) = (row(lo.y).max(self.rows.start), row(hi.y).min(self.rows.end));
-        if y0 >= y1 {
-            return;
+        let y = self.origin.y + (cy as f64 + 0.5) * self.cell;
+        let Some((x_lo, x_hi)) = Capsule::new(bead.ends[0], bead.ends[1], half).row(y) else { return false };
+        let column = |v: f64| (v - self.origin.x) * self.per_mm - 0.5;
+        let (x0, x1) = (first_at_or_after(column(x_lo)), first_after(column(x_hi)));
+        (x0..x1).contains(&(cx as usize))
+    }
+}
+
+impl Buckets {
+    fn file(grid: &Grid, beads: &[Bead], half: f64) -> Self {
+        let side = ((BUCKET_MM / grid.cell).round() as usize).max(grid.nx.max(grid.ny).div_ceil(MAX_BUCKETS_A_SIDE));
+        let side = side.max(1);
+        let nx = grid.nx.div_ceil(side);
+        let mut starts = vec![0usize; nx * grid.ny.div_ceil(side) + 1];
+        grid.each_bucket(beads, half, side, |k, _| starts[k + 1] += 1);
+        for k in 1..starts.len() {
+            starts[k] += starts[k - 1];
         }
-        let z = a.z.max(b.z) as f32;
-        let capsule = Capsule::new(a2, b2, half);
-        for cy in y0..y1 {
-            let y = g.origin.y + (cy as f64 + 0.5) * g.cell;
-            let Some((x_lo, x_hi)) = capsule.row(y) else { continue };
-            let column = |v: f64| (v - g.origin.x) * g.per_mm - 0.5;
-            let (x0, x1) = (first_at_or_after(column(x_lo)), first_after(column(x_hi)));
-            let row = (cy - self.rows.start) * g.nx;
-            for cx in x0..x1.min(g.nx) {
-                let slot = &mut self.top[row + cx];
-                *slot = slot.max(z);
+        let mut next = starts.clone();
+        let mut filed = vec![0u32; starts[starts.len() - 1]];
+        grid.each_bucket(beads, half, side, |k, bead| {
+            filed[next[k]] = bead;
+            next[k] += 1;
+        });
+        Buckets { side, nx, starts, beads: filed }
+    }
+
+    /// The beads filed in the bucket of cell (cx, cy).
+    fn of(&self, cx: usize, cy: usize) -> &[u32] {
+        let k = (cy / self.side) * self.nx + cx / self.side;
+        &self.beads[self.starts[k]..self.starts[k + 1]]
+    }
+}
+
+impl Grid {
+    /// Calls `file(bucket, bead)` for each bucket of `side` cells a side where a bead may cover a
+    /// cell, beads in turn: on each row of buckets, those its capsule can reach between the rows'
+    /// centres, with a cell to spare each side for rounding. (Its whole box would file a long
+    /// diagonal infill line in thousands of buckets.)
+    fn each_bucket(&self, beads: &[Bead], half: f64, side: usize, mut file: impl FnMut(usize, u32)) {
+        let nx = self.nx.div_ceil(side);
+        for (i, bead) in beads.iter().enumerate() {
+            let rows = bead.rows.start as usize..bead.rows.end as usize;
+            for by in rows.start / side..=(rows.end - 1) / side {
+                let on = rows.start.max(by * side)..rows.end.min((by + 1) * side);
+                let columns = self.columns_within(bead, half, on);
+                for bx in columns.start / side..=(columns.end - 1) / side {
+                    file(by * nx + bx, i as u32);
+                }
             }
         }
+    }
+
+    /// The bead's columns that its capsule may cover on the cell rows `rows`: within `half` of
+    /// the part of its segment within `half` of those rows' centres, and a cell more.
+    fn columns_within(&self, bead: &Bead, half: f64, rows: Range<usize>) -> Range<usize> {
+        let all = bead.columns.start as usize..bead.columns.end as usize;
+        let centre = |r: usize| self.origin.y + (r as f64 + 0.5) * self.cell;
+        let (y0, y1) = (centre(rows.start) - half, centre(rows.end - 1) + half);
+        let [a, b] = bead.ends;
+        let (t0, t1) = if a.y == b.y {
+            (0.0, 1.0)
+        } else {
+            let (p, q) = ((y0 - a.y) / (b.y - a.y), (y1 - a.y) / (b.y - a.y));
+            (p.min(q).max(0.0), p.max(q).min(1.0))
+        };
+        if t0 > t1 {
+            return all; // the rows' band missed the segment by a rounding
+        }
+        let (xa, xb) = (a.x + (b.x - a.x) * t0, a.x + (b.x - a.x) * t1);
+        let column = |v: f64| first_at_or_after((v - self.origin.x) * self.per_mm - 0.5);
+        let (lo, hi) = (column(xa.min(xb) - half - self.cell), column(xa.max(xb) + half + self.cell));
+        let reach = lo.max(all.start)..hi.min(all.end);
+        if reach.is_empty() { all } else { reach }
     }
 }
 
@@ -264,24 +347,50 @@ mod tests {
         assert_eq!(printed.at(DVec2::new(25.0, 25.0)), None);
     }
 
-    /// However many cores share out the rows, the tops are the ones a single band draws, and a
-    /// real slice's beads cross the bands' edges.
+    /// Whichever bucket a cell falls in, its top is the highest of all the beads that cover its
+    /// centre, asked of every bead: on a real slice, whose walls and diagonal infill cross many
+    /// buckets and rows of buckets.
     #[test]
-    fn bands_of_rows_draw_what_one_band_draws() {
+    fn a_cell_is_answered_as_every_bead_would_answer_it() {
         let file = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/saddle.gcode")).unwrap();
         let mandrel = crate::gcode::Mandrel::read(&file).unwrap();
         let (lo, hi) = mandrel.outer_walls.bounds.unwrap();
-        let draw = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            let printed = pool.install(|| {
-                PrintedTop::read(&file, &mandrel.layer_spans, (0.0, 100.0), lo.truncate(), hi.truncate(), 0.4)
-            });
-            printed.top
-        };
-        let one = draw(1);
-        assert!(one.iter().filter(|t| t.is_finite()).count() > one.len() / 2, "the part covers its box");
-        for threads in [2, 3, 7] {
-            assert!(draw(threads) == one, "{threads} bands");
+        let printed = PrintedTop::read(&file, &mandrel.layer_spans, (4.0, 6.0), lo.truncate(), hi.truncate(), 0.4);
+        let (g, half) = (&printed.grid, printed.half);
+        assert!(printed.buckets.starts.len() > 400, "the box holds many buckets");
+        let (mut covered, mut asked) = (0, 0);
+        for cy in (0..g.ny).step_by(3) {
+            for cx in (0..g.nx).step_by(5) {
+                let every = printed.beads.iter().filter(|b| g.covers(b, half, cx, cy)).map(|b| b.z).reduce(f32::max);
+                let centre = g.origin + (DVec2::new(cx as f64, cy as f64) + 0.5) * g.cell;
+                assert_eq!(printed.at(centre), every.map(f64::from), "cell {cx}, {cy}");
+                covered += every.is_some() as usize;
+                asked += 1;
+            }
+        }
+        assert!(covered > asked / 4 && covered < asked, "{covered} of {asked} cells covered");
+    }
+
+    proptest::proptest! {
+        /// A bead covers a cell exactly when the cell's centre lies within half its width of its
+        /// segment (away from the rounding at that edge), however the segment runs.
+        #[test]
+        fn a_bead_covers_the_centres_within_half_its_width(
+            ends in proptest::array::uniform4(0.0f64..4.0),
+            level in proptest::bool::ANY,
+            cx in 0usize..80,
+            cy in 0usize..80,
+        ) {
+            let [ax, ay, bx, by] = ends;
+            let (a, b) = (DVec2::new(ax, ay), DVec2::new(bx, if level { ay } else { by }));
+            let grid = Grid { origin: DVec2::ZERO, cell: CELL_MM, per_mm: 1.0 / CELL_MM, nx: 80, ny: 80 };
+            let half = 0.2;
+            let centre = (DVec2::new(cx as f64, cy as f64) + 0.5) * CELL_MM;
+            let along = ((centre - a).dot(b - a) / (b - a).length_squared().max(1e-300)).clamp(0.0, 1.0);
+            let distance = centre.distance(a + (b - a) * along);
+            proptest::prop_assume!((distance - half).abs() > 1e-9);
+            let covers = grid.bead(a.extend(0.2), b.extend(0.2), half).is_some_and(|bead| grid.covers(&bead, half, cx, cy));
+            proptest::prop_assert_eq!(covers, distance <= half);
         }
     }
 }
