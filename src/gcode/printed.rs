@@ -214,11 +214,13 @@ impl Grid {
 }
 
 /// The layers less those byte for byte like one before them (past their marker), from the same
-/// place at the same height: they add nothing to the highest top. Layers are told apart by
+/// start at the same height: they add nothing to the highest top. Layers are told apart by
 /// height, start and length first; those alike in all three are compared byte for byte, with
 /// the first of their kind on every core (a file that repeats its layers repeats most of them).
 fn distinct<'l>(file: &[u8], layers: &[&'l LayerSpan]) -> Vec<&'l LayerSpan> {
-    type Alike = (u64, [u64; 3], usize);
+    // The same bytes make the same beads only from the same start: the position, and E and the
+    // modes, which say whether a layer's first extrusion lays a bead (the feeds lay none).
+    type Alike = (u64, [u64; 4], [bool; 3], usize);
     let body = |layer: &LayerSpan| {
         let bytes = &file[layer.bytes.clone()];
         memchr::memchr(b'\n', bytes).map_or(bytes, |i| &bytes[i..])
@@ -227,7 +229,11 @@ fn distinct<'l>(file: &[u8], layers: &[&'l LayerSpan]) -> Vec<&'l LayerSpan> {
     let keys: Vec<Alike> = layers
         .iter()
         .zip(&bodies)
-        .map(|(l, b)| (l.z.to_bits(), l.start.position.to_array().map(f64::to_bits), b.len()))
+        .map(|(l, b)| {
+            let s = &l.start;
+            let at = [s.position.x, s.position.y, s.position.z, s.e].map(f64::to_bits);
+            (l.z.to_bits(), at, [s.relative_xyz, s.relative_e, s.retracted], b.len())
+        })
         .collect();
     let mut first_of: HashMap<Alike, usize> = HashMap::new();
     let firsts: Vec<usize> = keys.iter().enumerate().map(|(i, key)| *first_of.entry(*key).or_insert(i)).collect();
@@ -345,6 +351,22 @@ mod tests {
         assert_eq!(printed.at(axis + across * 0.26), None);
         assert_eq!(printed.at(DVec2::new(11.0, 10.0)), Some(0.4f32 as f64), "the higher bead on top");
         assert_eq!(printed.at(DVec2::new(25.0, 25.0)), None);
+    }
+
+    /// A layer whose bytes repeat the one before it, from the same place at the same height,
+    /// still counts when it starts from another E: there its move lays a bead, where the one
+    /// before only brought the extruder back.
+    #[test]
+    fn a_repeated_layer_from_another_e_is_drawn() {
+        let layer = "G1 X15 Y5 E5\nG0 X5 Y5 E0\n;TIME_ELAPSED:1\n";
+        let file = format!(";LAYER:0\nG1 X5 Y5 Z0.2 E10\n;TIME_ELAPSED:1\n;LAYER:1\n{layer};LAYER:2\n{layer}");
+        let mandrel = crate::gcode::Mandrel::read(file.as_bytes()).unwrap();
+        let [_, first, second] = &mandrel.layer_spans[..] else { panic!("three layers") };
+        assert_eq!((first.z, first.start.position), (second.z, second.start.position));
+        assert_ne!(first.start.e, second.start.e);
+        let printed =
+            PrintedTop::read(file.as_bytes(), &mandrel.layer_spans, (0.0, 1.0), DVec2::ZERO, DVec2::splat(20.0), 0.4);
+        assert_eq!(printed.at(DVec2::new(10.0, 5.0)), Some(0.2f32 as f64));
     }
 
     /// Whichever bucket a cell falls in, its top is the highest of all the beads that cover its
