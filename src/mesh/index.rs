@@ -84,6 +84,10 @@ struct Grid {
 
 const TILE: usize = 8;
 
+/// Far more than the rounding of a plane point or a box's distance to it (mm): a facet is passed
+/// over only when it is surely farther than the nearest found.
+const GAP_SLACK: f64 = 1e-9;
+
 thread_local! {
     /// Each thread's work lists for `triangles_above`, kept from call to call: allocating them for
     /// every point had the two cores queueing on the allocator's lock (the head checks of 16k
@@ -400,7 +404,14 @@ impl PlanarIndex {
             let mut nearest: Option<f64> = None;
             let box_reach = DVec2::splat(reach);
             for &id in self.grid.cells_in(q - box_reach, q + box_reach) {
-                let d = self.flat[id as usize].facet.closest_point(p).distance(p);
+                let flat = &self.flat[id as usize];
+                // A facet is no nearer than its box in the plane, a projection only shortening
+                // distances: most candidates, and the ones met again in the next cell, end there.
+                let gap = (flat.lo.as_dvec2() - q).max(q - flat.hi.as_dvec2()).max(DVec2::ZERO).length();
+                if gap - GAP_SLACK > nearest.map_or(radius, |n| n.min(radius)) {
+                    continue;
+                }
+                let d = flat.facet.closest_point(p).distance(p);
                 if d <= radius && nearest.is_none_or(|n| d < n) {
                     nearest = Some(d);
                 }
