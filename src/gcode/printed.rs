@@ -149,17 +149,24 @@ impl Buckets {
         let side = ((BUCKET_MM / grid.cell).round() as usize).max(grid.nx.max(grid.ny).div_ceil(MAX_BUCKETS_A_SIDE));
         let side = side.max(1);
         let nx = grid.nx.div_ceil(side);
+        // Worked out on every core, a share of the beads each, in order.
+        const SHARE: usize = 1024;
+        let pairs: Vec<(usize, u32)> = beads
+            .par_chunks(SHARE)
+            .enumerate()
+            .flat_map_iter(|(k, share)| grid.bucket_pairs(share, k * SHARE, half, side))
+            .collect();
         let mut starts = vec![0usize; nx * grid.ny.div_ceil(side) + 1];
-        grid.each_bucket(beads, half, side, |k, _| starts[k + 1] += 1);
+        pairs.iter().for_each(|&(k, _)| starts[k + 1] += 1);
         for k in 1..starts.len() {
             starts[k] += starts[k - 1];
         }
         let mut next = starts.clone();
-        let mut filed = vec![0u32; starts[starts.len() - 1]];
-        grid.each_bucket(beads, half, side, |k, bead| {
+        let mut filed = vec![0u32; pairs.len()];
+        for (k, bead) in pairs {
             filed[next[k]] = bead;
             next[k] += 1;
-        });
+        }
         Buckets { side, nx, starts, beads: filed }
     }
 
@@ -171,27 +178,38 @@ impl Buckets {
 }
 
 impl Grid {
-    /// Calls `file(bucket, bead)` for each bucket of `side` cells a side where a bead may cover a
-    /// cell, beads in turn: on each row of buckets, those its capsule can reach between the rows'
-    /// centres, with a cell to spare each side for rounding. (Its whole box would file a long
-    /// diagonal infill line in thousands of buckets.)
-    fn each_bucket(&self, beads: &[Bead], half: f64, side: usize, mut file: impl FnMut(usize, u32)) {
+    /// Each bucket of `side` cells a side where a bead may cover a cell, with the bead's number
+    /// (`beads` start at number `first`), beads in turn: on each row of buckets, those its capsule
+    /// can reach between the rows' centres, with a cell to spare each side for rounding. (Its
+    /// whole box would file a long diagonal infill line in thousands of buckets.)
+    fn bucket_pairs(&self, beads: &[Bead], first: usize, half: f64, side: usize) -> Vec<(usize, u32)> {
         let nx = self.nx.div_ceil(side);
+        let mut pairs = Vec::new();
+        let buckets = |r: &Range<u32>| r.start as usize / side..=(r.end as usize - 1) / side;
         for (i, bead) in beads.iter().enumerate() {
             let rows = bead.rows.start as usize..bead.rows.end as usize;
-            for by in rows.start / side..=(rows.end - 1) / side {
+            // Most beads lie in one row or one column of buckets, where their box is as tight.
+            let tight = buckets(&bead.rows).count() > 1 && buckets(&bead.columns).count() > 1;
+            let [a, b] = bead.ends;
+            let per_y = 1.0 / (b.y - a.y);
+            for by in buckets(&bead.rows) {
                 let on = rows.start.max(by * side)..rows.end.min((by + 1) * side);
-                let columns = self.columns_within(bead, half, on);
-                for bx in columns.start / side..=(columns.end - 1) / side {
-                    file(by * nx + bx, i as u32);
-                }
+                let columns = match tight {
+                    true => self.columns_within(bead, per_y, half, on),
+                    false => bead.columns.start as usize..bead.columns.end as usize,
+                };
+                pairs.extend(
+                    (columns.start / side..=(columns.end - 1) / side).map(|bx| (by * nx + bx, (first + i) as u32)),
+                );
             }
         }
+        pairs
     }
 
     /// The bead's columns that its capsule may cover on the cell rows `rows`: within `half` of
-    /// the part of its segment within `half` of those rows' centres, and a cell more.
-    fn columns_within(&self, bead: &Bead, half: f64, rows: Range<usize>) -> Range<usize> {
+    /// the part of its segment within `half` of those rows' centres, and a cell more. `per_y` is
+    /// the segment's 1 / Δy, worked out once for all its rows.
+    fn columns_within(&self, bead: &Bead, per_y: f64, half: f64, rows: Range<usize>) -> Range<usize> {
         let all = bead.columns.start as usize..bead.columns.end as usize;
         let centre = |r: usize| self.origin.y + (r as f64 + 0.5) * self.cell;
         let (y0, y1) = (centre(rows.start) - half, centre(rows.end - 1) + half);
@@ -199,7 +217,7 @@ impl Grid {
         let (t0, t1) = if a.y == b.y {
             (0.0, 1.0)
         } else {
-            let (p, q) = ((y0 - a.y) / (b.y - a.y), (y1 - a.y) / (b.y - a.y));
+            let (p, q) = ((y0 - a.y) * per_y, (y1 - a.y) * per_y);
             (p.min(q).max(0.0), p.max(q).min(1.0))
         };
         if t0 > t1 {
