@@ -1,9 +1,11 @@
-//! From a file to a file, the mandrel's layers are copied into the output while the job is
-//! prepared, at the offsets they have in the input. The file must be the one the pipe gives,
-//! whether those offsets held (the header kept its length) or not (it grew, and the copy was
-//! written over).
+//! From a file to a file, the mandrel's layers are written into the output as the G-code is
+//! read, at the offsets they have in the input: a big file's in pieces, each by the core that
+//! read it. The file must be the one the pipe gives, whether those offsets held (the header kept
+//! its length) or not (it grew, and the layers written ahead were written over).
 
 mod common;
+#[path = "../benches/support/mod.rs"]
+mod support;
 use common::*;
 use std::path::Path;
 
@@ -59,4 +61,26 @@ fn when_the_header_grows_the_copy_is_written_over() {
     assert_eq!(header_value(&piped, ";LAYER_COUNT:"), "100");
     assert!(to_file == piped, "-o differs from stdout");
     assert!(in_place == piped, "--in-place differs from stdout");
+}
+
+/// A file big enough to be read in pieces on every core (the example slice's layers, repeated to
+/// 9 MB, past the 8 MB at which the reader cuts a file): each piece's layers are written by the
+/// core that read it, and the file is the pipe's, whether the header keeps its length or grows
+/// (its layer count reaches 1,000).
+#[test]
+fn a_file_read_in_pieces_is_the_pipes() {
+    let dir = tempfile::tempdir().unwrap();
+    let gcode = dir.path().join("big.gcode");
+    std::fs::write(&gcode, support::big_gcode(9 << 20)).unwrap();
+    let gcode = gcode.to_str().unwrap();
+    let count: usize = header_value(&std::fs::read(gcode).unwrap(), ";LAYER_COUNT:").parse().unwrap();
+    assert!(count < 1000, "{count} layers: the test adds up to 1,000");
+    for (layers, grows) in [("1", false), (&*(10usize.pow(count.to_string().len() as u32) - count).to_string(), true)] {
+        let args = ["--pattern", "hilbert:order=3,size=10", "--layers", layers];
+        let [to_file, in_place, piped] = three_ways(SADDLE_STL, gcode, &args);
+        let new_count = header_value(&piped, ";LAYER_COUNT:");
+        assert_eq!(new_count.len() > count.to_string().len(), grows, "{new_count} layers");
+        assert!(to_file == piped, "{layers} layers: -o differs from stdout");
+        assert!(in_place == piped, "{layers} layers: --in-place differs from stdout");
+    }
 }

@@ -2,48 +2,88 @@
 //!
 //! Almost all of a combined file is the mandrel's layers, unchanged, at the same offset as in the
 //! input whenever the header's rewritten values keep their lengths (a layer count of 151 for 150,
-//! a time of 6,733 s for 6,666). So while the G-code is read and the pattern projected, a second
-//! thread has the kernel copy the bytes from the first layer marker to the last into the
-//! temporary output at their own offset, as `cp` would. The write then fills in the rest around
-//! them, or, when the offsets turned out different, writes that part over: the file is the same
-//! either way, and only the time differs.
+//! a time of 6,733 s for 6,666). So as the G-code reader finishes each stretch of the file, on
+//! whichever core read it, that stretch's part of the layers (first layer marker to last) is
+//! written into the temporary output at its own offset, from the bytes just read: they are
+//! mapped already and still in the caches, and writing them costs less than having the kernel
+//! copy the file (100 MB: 24 ms of a core against `copy_file_range`'s 30, as `cp` copies). The
+//! write then fills in the rest around them, or, when the offsets turned out different, writes
+//! that part over: the file is the same either way, and only the time differs.
 
 use crate::gcode::assemble::{Combined, Piece};
 use crate::gcode::mandrel::{first_layer_marker, last_layer_marker};
 use std::fs::File;
 use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::ops::Range;
-use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-/// Copied a slice at a time, so that a job that fails early stops the copy soon.
-const SLICE: u64 = 16 << 20;
+/// The input's layers, written into `out` at their own offsets as the reader hands them on.
+pub struct LayersAhead<'o> {
+    out: &'o File,
+    /// When the rename at the end will replace a file: see [`start_writeback`].
+    replaces: bool,
+    layers: OnceLock<Range<usize>>,
+    written: AtomicUsize,
+    failed: AtomicBool,
+}
 
-/// Copies the input's layers, first marker to last, into `out` at their own offsets, unless
-/// `stop` is raised first, starting their writeback when `out` will be renamed over a file (see
-/// [`start_writeback`]). Returns the input range now in place, if any.
-pub fn copy_layers(input: &Path, mut out: File, replaces: bool, stop: &AtomicBool) -> Option<Range<usize>> {
-    let bytes = super::inputs::map_or_read(Some(input)).ok()?;
-    let layers = first_layer_marker(&bytes)?..last_layer_marker(&bytes);
-    if layers.is_empty() {
-        return None;
+impl<'o> LayersAhead<'o> {
+    pub fn new(out: &'o File, replaces: bool) -> Self {
+        LayersAhead {
+            out,
+            replaces,
+            layers: OnceLock::new(),
+            written: AtomicUsize::new(0),
+            failed: AtomicBool::new(false),
+        }
     }
-    let mut source = File::open(input).ok()?;
-    let mut at = layers.start as u64;
-    while at < layers.end as u64 {
-        if stop.load(Ordering::Relaxed) {
-            return None;
+
+    /// Writes the layers' bytes among `file[range]`, a stretch just read.
+    pub fn pass(&self, file: &[u8], range: Range<usize>) {
+        let layers =
+            self.layers.get_or_init(|| first_layer_marker(file).map_or(0..0, |first| first..last_layer_marker(file)));
+        let part = range.start.max(layers.start)..range.end.min(layers.end);
+        if part.is_empty() || self.failed.load(Ordering::Relaxed) {
+            return;
         }
-        let want = SLICE.min(layers.end as u64 - at);
-        if copy_range(&mut source, &mut out, at, at, want).ok()? != want {
-            return None;
+        match write_at(self.out, &file[part.clone()], part.start as u64) {
+            Ok(()) => {
+                self.written.fetch_add(part.len(), Ordering::Relaxed);
+                if self.replaces {
+                    start_writeback(self.out, part.start as u64, part.len() as u64);
+                }
+            }
+            // The write at the end then writes every byte itself.
+            Err(_) => self.failed.store(true, Ordering::Relaxed),
         }
-        if replaces {
-            start_writeback(&out, at, want);
-        }
-        at += want;
     }
-    Some(layers)
+
+    /// The input range now in place, if every byte of the layers was written.
+    pub fn in_place(self) -> Option<Range<usize>> {
+        let layers = self.layers.into_inner().filter(|l| !l.is_empty())?;
+        (!self.failed.into_inner() && self.written.into_inner() == layers.len()).then_some(layers)
+    }
+}
+
+/// Written this much at a time. A piece's 8 MB in one `pwrite` stalled one run in ten, for
+/// 0.1–0.7 s inside the kernel (4 MB at a time too); 1 MB never did in fifty runs, and 64 KB was
+/// slower.
+const WRITE_BYTES: usize = 1 << 20;
+
+#[cfg(unix)]
+fn write_at(out: &File, bytes: &[u8], offset: u64) -> io::Result<()> {
+    let mut at = offset;
+    for part in bytes.chunks(WRITE_BYTES) {
+        std::os::unix::fs::FileExt::write_all_at(out, part, at)?;
+        at += part.len() as u64;
+    }
+    Ok(())
+}
+
+#[cfg(not(unix))]
+fn write_at(_: &File, _: &[u8], _: u64) -> io::Result<()> {
+    Err(io::Error::other("written at the end"))
 }
 
 /// Writes the combined file into `out`, mandrel bytes by the kernel from `source`, leaving in
@@ -93,11 +133,11 @@ fn copy_range(source: &mut File, out: &mut File, from: u64, to: u64, len: u64) -
     io::copy(&mut Read::take(source, len), out)
 }
 
-/// Starts writing the copied pages to disk now, from this thread, rather than when the rename
-/// replaces the old file: there ext4 starts the writeback of a file renamed over another (its
-/// `auto_da_alloc`), and allocating the blocks of 100 MB there took 0.06 s of the main thread.
-/// A new file is left to the kernel's flusher, as `cp` leaves it: started here, its writeback
-/// cost the run 3–10 ms of a core.
+/// Starts writing the pages just written to disk now, from the reader's thread, rather than when
+/// the rename replaces the old file: there ext4 starts the writeback of a file renamed over
+/// another (its `auto_da_alloc`), and allocating the blocks of 100 MB there took 0.06 s of the
+/// main thread. A new file is left to the kernel's flusher, as `cp` leaves it: started here, its
+/// writeback cost the run 3–10 ms of a core.
 #[cfg(target_os = "linux")]
 fn start_writeback(out: &File, offset: u64, len: u64) {
     use std::os::fd::AsRawFd;

@@ -3,7 +3,7 @@
 use super::args::FilterArgs;
 use super::args::{OnCollision, StackMode};
 use super::cast::Caster;
-use super::copy_ahead;
+use super::copy_ahead::{self, LayersAhead};
 use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
 use super::output::{PendingFile, write_output};
 use super::preview::{self, Scene};
@@ -22,7 +22,6 @@ use crate::projection::{Course, Layer, LayerPlan, MAX_POINTS, Stacking, pieces, 
 use glam::{DVec2, DVec3};
 use std::fs::File;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Collisions listed in the report; the count covers them all.
@@ -60,34 +59,29 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         return Err(Error::Usage("give at least one --pattern SPEC (`conformal patterns` lists them)".into()));
     }
     let started = Instant::now();
-    // From a file to a file, the mandrel's bytes are copied file to file (`copy_file_range` on
-    // Linux, as `cp` does), most of them while the job is prepared; otherwise they are written
-    // from the bytes read.
+    // From a file to a file, the mandrel's layers are written into the output by the G-code
+    // reader as it finishes each stretch of them (see `copy_ahead`), and the rest around them
+    // once the job is worked out; otherwise the whole file is written from the bytes read.
     let target = target.filter(|t| *t != Path::new("-"));
     let input = args.input.as_deref().filter(|p| *p != Path::new("-"));
-    // A pipe named as the input (`<(…)`) is read once, by the job: only a regular file is copied.
+    // A pipe named as the input (`<(…)`) is read once, by the job, into memory, and written from
+    // there: only a regular file can give its bytes again for the rest of the output.
     let input = input.filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file()));
     let file_to_file = target.zip(input).and_then(|(target, input)| {
         let pending = PendingFile::create(target).ok()?; // a target that cannot be made is reported below
         Some((pending, input))
     });
-    // Writing is timed from the end of the preparation, the wait for the copy included.
+    // Writing is timed from the end of the preparation (the layers written ahead are part of
+    // reading the G-code).
     let (mut job, copied, mut laps) = match file_to_file {
         Some((mut pending, input)) => {
-            let stop = AtomicBool::new(false);
-            let out = pending.file().try_clone().ok();
             let replaces = pending.replaces_a_file();
-            let (job, ahead, laps) = std::thread::scope(|scope| {
-                let copying = out.map(|out| scope.spawn(|| copy_ahead::copy_layers(input, out, replaces, &stop)));
-                let prepared = prepare(args, args.on_collision);
-                let laps = Laps::start();
-                stop.store(prepared.is_err(), Ordering::Relaxed);
-                let ahead = copying.and_then(|c| c.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
-                prepared.map(|job| (job, ahead, laps))
-            })?;
-            (job, Some((pending, input, ahead)), laps)
+            let ahead = LayersAhead::new(pending.file(), replaces);
+            let job = prepare(args, args.on_collision, &|file, range| ahead.pass(file, range))?;
+            let in_place = ahead.in_place();
+            (job, Some((pending, input, in_place)), Laps::start())
         }
-        None => (prepare(args, args.on_collision)?, None, Laps::start()),
+        None => (prepare(args, args.on_collision, &|_, _| {})?, None, Laps::start()),
     };
     let combined = job.combined.as_ref().expect("patterns were given");
     let written = match copied {
@@ -115,8 +109,13 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     Ok(())
 }
 
-/// Reads, places, projects, orders and assembles; writes nothing.
-pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Error> {
+/// Reads, places, projects, orders and assembles, handing on each stretch of the G-code to
+/// `pass` as soon as it is read (the filter writes the mandrel's layers out from there).
+pub fn prepare(
+    args: &FilterArgs,
+    on_collision: OnCollision,
+    pass: &(dyn Fn(&[u8], std::ops::Range<usize>) + Sync),
+) -> Result<Job, Error> {
     let started = Instant::now();
     let p = &args.projection;
     let patterns = parse_patterns(&p.pattern)?;
@@ -137,8 +136,8 @@ pub fn prepare(args: &FilterArgs, on_collision: OnCollision) -> Result<Job, Erro
         || {
             Timings::time(&mut t.read_gcode_s, || -> Result<_, Error> {
                 let file = map_or_read(input)?;
-                let mandrel =
-                    Mandrel::read(&file).map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
+                let mandrel = Mandrel::read_passing(&file, &|range| pass(&file, range))
+                    .map_err(|source| Error::Gcode { path: gcode_name.clone(), source })?;
                 Ok((file, mandrel))
             })
         },

@@ -15,7 +15,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     }
     // Inspecting is for finding problems: collisions are reported, not refused (unless skipped).
     let mode = if args.on_collision == OnCollision::Skip { OnCollision::Skip } else { OnCollision::Warn };
-    let job = prepare(args, mode)?;
+    let job = prepare(args, mode, &|_, _| {})?;
     let (r, m, s) = (&job.report, &job.mandrel, &job.settings);
     let mut out = String::new();
     let mut say = |label: &str, text: String| {

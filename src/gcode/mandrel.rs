@@ -207,13 +207,26 @@ fn duration_field(line: &Line, value: &[u8]) -> Option<HeaderField> {
 
 impl Mandrel {
     pub fn read(file: &[u8]) -> Result<Self, GcodeError> {
-        Self::read_as(file, true, &pieces::seams(file)).map(|(mandrel, _)| mandrel)
+        Self::read_passing(file, &|_| {})
+    }
+
+    /// Reads the mandrel, handing on each stretch of the file to `pass` as soon as it is read,
+    /// while its bytes are still in the caches: every byte once, the stretches in any order (a
+    /// big file's pieces are read on every core). The filter writes the mandrel's layers out
+    /// from there.
+    pub fn read_passing(file: &[u8], pass: &(dyn Fn(Range<usize>) + Sync)) -> Result<Self, GcodeError> {
+        Self::read_as(file, true, &pieces::seams(file), pass).map(|(mandrel, _)| mandrel)
     }
 
     /// The mandrel, and how many of the pieces that start at `seams` were read on their own and
     /// joined on (rather than read again once the guess they started from proved wrong). `skim`
     /// false runs every line in full, in one pass: the reference the fast paths are tested against.
-    fn read_as(file: &[u8], skim: bool, seams: &[usize]) -> Result<(Self, usize), GcodeError> {
+    fn read_as(
+        file: &[u8],
+        skim: bool,
+        seams: &[usize],
+        pass: &(dyn Fn(Range<usize>) + Sync),
+    ) -> Result<(Self, usize), GcodeError> {
         if file.starts_with(b"GCDE") {
             return Err(GcodeError::Binary);
         }
@@ -225,9 +238,10 @@ impl Mandrel {
         let mut reader = Reader { full_from, ..Reader::default() };
         let start = scan::text_start(file);
         let joined = if skim && !seams.is_empty() {
-            reader.read_in_pieces(file, start, seams)
+            reader.read_in_pieces(file, start, seams, pass)
         } else {
             reader.read(file, start..file.len(), skim);
+            pass(0..file.len());
             0
         };
         Ok((reader.finish(file.len())?, joined))
@@ -795,6 +809,23 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// [`Mandrel::read_as`], checking on every reading that each byte of the file was handed on
+    /// once, in one pass or in pieces.
+    fn read_as(file: &[u8], skim: bool, seams: &[usize]) -> Result<(Mandrel, usize), GcodeError> {
+        let passed = std::sync::Mutex::new(Vec::new());
+        let read = Mandrel::read_as(file, skim, seams, &|range| passed.lock().unwrap().push(range));
+        if read.is_ok() {
+            let mut passed = passed.into_inner().unwrap();
+            passed.sort_by_key(|range| range.start);
+            let end = passed.iter().fold(0, |at, range| {
+                assert_eq!(range.start, at, "stretches handed on: {passed:?}");
+                range.end
+            });
+            assert_eq!(end, file.len());
+        }
+        read
+    }
+
     #[test]
     fn the_bed_comes_from_what_the_file_says() {
         let root = env!("CARGO_MANIFEST_DIR");
@@ -860,11 +891,11 @@ mod tests {
                 lines.iter().for_each(|line| file.push_str(&format!("{line}{eol}")));
                 file.push_str(&format!(";TIME_ELAPSED:{n}{eol}"));
             }
-            let (skimmed, full) = (Mandrel::read_as(file.as_bytes(), true, &[]), Mandrel::read_as(file.as_bytes(), false, &[]));
+            let (skimmed, full) = (read_as(file.as_bytes(), true, &[]), read_as(file.as_bytes(), false, &[]));
             proptest::prop_assert!(skimmed == full, "{:?}\n{:?}", skimmed, full);
             let markers = file.match_indices(";LAYER:").map(|(i, _)| i);
             let seams: Vec<usize> = markers.zip(&seams_at).filter(|(_, cut)| **cut).map(|(i, _)| i).collect();
-            let pieces = Mandrel::read_as(file.as_bytes(), true, &seams).map(|(mandrel, _)| mandrel);
+            let pieces = read_as(file.as_bytes(), true, &seams).map(|(mandrel, _)| mandrel);
             proptest::prop_assert!(pieces == full.map(|(mandrel, _)| mandrel), "read in pieces from {:?}", seams);
         }
     }
@@ -890,15 +921,15 @@ mod tests {
     fn pieces_read_apart_join_on_as_one_pass_reads_them() {
         for file in real_files() {
             let bytes = std::fs::read(&file).unwrap();
-            let (whole, _) = Mandrel::read_as(&bytes, true, &[]).unwrap();
+            let (whole, _) = read_as(&bytes, true, &[]).unwrap();
             let seams: Vec<usize> = memchr::memmem::find_iter(&bytes, b"\n;LAYER").map(|i| i + 1).collect();
             let mut joined = 0;
             for &seam in &seams {
-                let (pieces, joins) = Mandrel::read_as(&bytes, true, &[seam]).unwrap();
+                let (pieces, joins) = read_as(&bytes, true, &[seam]).unwrap();
                 assert!(pieces == whole, "{file}: read apart at byte {seam}, the mandrel differs");
                 joined += joins;
             }
-            let (pieces, all_joined) = Mandrel::read_as(&bytes, true, &seams).unwrap();
+            let (pieces, all_joined) = read_as(&bytes, true, &seams).unwrap();
             assert!(pieces == whole, "{file}: read in pieces at every marker, the mandrel differs");
             eprintln!("{file}: {joined} of {} seams joined alone, {all_joined} all at once", seams.len());
             if file.ends_with("examples/saddle.gcode") {
@@ -936,9 +967,9 @@ mod tests {
             return;
         }
         assert!(!seams.is_empty(), "a 12 MB file is cut");
-        let (in_pieces, joined) = Mandrel::read_as(file.as_bytes(), true, &seams).unwrap();
+        let (in_pieces, joined) = read_as(file.as_bytes(), true, &seams).unwrap();
         assert_eq!(joined, seams.len(), "every piece joined on");
-        assert!(in_pieces == Mandrel::read_as(file.as_bytes(), true, &[]).unwrap().0);
+        assert!(in_pieces == read_as(file.as_bytes(), true, &[]).unwrap().0);
         assert!(Mandrel::read(file.as_bytes()).unwrap() == in_pieces);
     }
 
@@ -946,7 +977,7 @@ mod tests {
     fn skimming_reads_every_real_file_as_running_it_in_full_does() {
         for file in real_files() {
             let bytes = std::fs::read(&file).unwrap();
-            let (skimmed, full) = (Mandrel::read_as(&bytes, true, &[]), Mandrel::read_as(&bytes, false, &[]));
+            let (skimmed, full) = (read_as(&bytes, true, &[]), read_as(&bytes, false, &[]));
             assert!(skimmed == full, "{file}: the skimmed reading differs from the full one");
         }
     }

@@ -12,6 +12,7 @@
 //! the other core's idle pieces to whichever is free.
 
 use super::{Reader, first_layer_marker, last_layer_marker, scan};
+use std::ops::Range;
 
 /// Files smaller than this are read in one pass: a second core would save less than it costs.
 const SPLIT_BYTES: usize = 8 << 20;
@@ -100,8 +101,15 @@ impl<'f> Reader<'f> {
     }
 
     /// Reads the lines from `start` on, those from each seam (a layer marker) to the next, or to
-    /// the last layer's marker, on every core; says how many of those pieces were joined on.
-    pub(super) fn read_in_pieces(&mut self, file: &'f [u8], start: usize, seams: &[usize]) -> usize {
+    /// the last layer's marker, on every core, handing each stretch read to `pass`; says how many
+    /// of those pieces were joined on.
+    pub(super) fn read_in_pieces(
+        &mut self,
+        file: &'f [u8],
+        start: usize,
+        seams: &[usize],
+        pass: &(dyn Fn(Range<usize>) + Sync),
+    ) -> usize {
         let last = self.full_from + 1;
         let first = first_layer_marker(file).map_or(usize::MAX, |m| m + 1);
         let mut seams: Vec<usize> =
@@ -110,15 +118,23 @@ impl<'f> Reader<'f> {
         seams.dedup();
         if seams.is_empty() || !opens_a_layer(file, last) {
             self.read(file, start..file.len(), true);
+            pass(0..file.len());
             return 0;
         }
         let ends: Vec<usize> = seams[1..].iter().copied().chain([last]).collect();
         let full_from = self.full_from;
         let ((), pieces) = rayon::join(
-            || self.read(file, start..seams[0], true),
+            || {
+                self.read(file, start..seams[0], true);
+                pass(0..seams[0]);
+            },
             || {
                 use rayon::prelude::*;
-                let read = |(&seam, &end)| read_piece(file, full_from, first, seam..end);
+                let read = |(&seam, &end): (&usize, &usize)| {
+                    let piece = read_piece(file, full_from, first, seam..end);
+                    pass(seam..end);
+                    piece
+                };
                 seams.par_iter().zip(&ends).map(read).collect::<Vec<_>>()
             },
         );
@@ -134,6 +150,7 @@ impl<'f> Reader<'f> {
             }
         }
         self.read(file, last..file.len(), true);
+        pass(last..file.len());
         joined
     }
 
