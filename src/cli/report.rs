@@ -66,6 +66,7 @@ pub struct Report {
 /// longer of the two sides they add up to `total_s`, but for a thread's join.
 #[derive(Debug, Default, Clone, Copy, Serialize)]
 pub struct Timings {
+    /// From a file to a file, with the mandrel's layers written into the output as they are read.
     pub read_gcode_s: f64,
     pub read_mesh_s: f64,
     pub build_index_s: f64,
