@@ -97,8 +97,8 @@ impl PrintedTop {
         if cx >= g.nx || cy >= g.ny {
             return None;
         }
-        let highest = self.buckets.of(cx, cy).iter().map(|&b| &self.beads[b as usize]);
-        highest.into_iter().find(|bead| g.covers(bead, self.half, cx, cy)).map(|bead| bead.z as f64)
+        let mut highest_first = self.buckets.of(cx, cy).iter().map(|&b| &self.beads[b as usize]);
+        highest_first.find(|bead| g.covers(bead, self.half, cx, cy)).map(|bead| bead.z as f64)
     }
 }
 
@@ -142,42 +142,7 @@ impl Grid {
         let (x0, x1) = (first_at_or_after(column(x_lo)), first_after(column(x_hi)));
         (x0..x1).contains(&(cx as usize))
     }
-}
 
-impl Buckets {
-    fn file(grid: &Grid, beads: &[Bead], half: f64) -> Self {
-        let side = ((BUCKET_MM / grid.cell).round() as usize).max(grid.nx.max(grid.ny).div_ceil(MAX_BUCKETS_A_SIDE));
-        let side = side.max(1);
-        let nx = grid.nx.div_ceil(side);
-        // Worked out on every core, a share of the beads each, in order.
-        const SHARE: usize = 1024;
-        let pairs: Vec<(usize, u32)> = beads
-            .par_chunks(SHARE)
-            .enumerate()
-            .flat_map_iter(|(k, share)| grid.bucket_pairs(share, k * SHARE, half, side))
-            .collect();
-        let mut starts = vec![0usize; nx * grid.ny.div_ceil(side) + 1];
-        pairs.iter().for_each(|&(k, _)| starts[k + 1] += 1);
-        for k in 1..starts.len() {
-            starts[k] += starts[k - 1];
-        }
-        let mut next = starts.clone();
-        let mut filed = vec![0u32; pairs.len()];
-        for (k, bead) in pairs {
-            filed[next[k]] = bead;
-            next[k] += 1;
-        }
-        Buckets { side, nx, starts, beads: filed }
-    }
-
-    /// The beads filed in the bucket of cell (cx, cy).
-    fn of(&self, cx: usize, cy: usize) -> &[u32] {
-        let k = (cy / self.side) * self.nx + cx / self.side;
-        &self.beads[self.starts[k]..self.starts[k + 1]]
-    }
-}
-
-impl Grid {
     /// Each bucket of `side` cells a side where a bead may cover a cell, with the bead's number
     /// (`beads` start at number `first`), beads in turn: on each row of buckets, those its capsule
     /// can reach between the rows' centres, with a cell to spare each side for rounding. (Its
@@ -228,6 +193,39 @@ impl Grid {
         let (lo, hi) = (column(xa.min(xb) - half - self.cell), column(xa.max(xb) + half + self.cell));
         let reach = lo.max(all.start)..hi.min(all.end);
         if reach.is_empty() { all } else { reach }
+    }
+}
+
+impl Buckets {
+    fn file(grid: &Grid, beads: &[Bead], half: f64) -> Self {
+        let side = ((BUCKET_MM / grid.cell).round() as usize).max(grid.nx.max(grid.ny).div_ceil(MAX_BUCKETS_A_SIDE));
+        let side = side.max(1);
+        let nx = grid.nx.div_ceil(side);
+        // Worked out on every core, a share of the beads each, in order.
+        const SHARE: usize = 1024;
+        let pairs: Vec<(usize, u32)> = beads
+            .par_chunks(SHARE)
+            .enumerate()
+            .flat_map_iter(|(k, share)| grid.bucket_pairs(share, k * SHARE, half, side))
+            .collect();
+        let mut starts = vec![0usize; nx * grid.ny.div_ceil(side) + 1];
+        pairs.iter().for_each(|&(k, _)| starts[k + 1] += 1);
+        for k in 1..starts.len() {
+            starts[k] += starts[k - 1];
+        }
+        let mut next = starts.clone();
+        let mut filed = vec![0u32; pairs.len()];
+        for (k, bead) in pairs {
+            filed[next[k]] = bead;
+            next[k] += 1;
+        }
+        Buckets { side, nx, starts, beads: filed }
+    }
+
+    /// The beads filed in the bucket of cell (cx, cy).
+    fn of(&self, cx: usize, cy: usize) -> &[u32] {
+        let k = (cy / self.side) * self.nx + cx / self.side;
+        &self.beads[self.starts[k]..self.starts[k + 1]]
     }
 }
 
