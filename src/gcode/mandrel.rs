@@ -939,12 +939,9 @@ mod tests {
         }
     }
 
-    /// A file big enough to be cut by itself (the example slice's layers repeated to 12 MB, as
-    /// the bench makes its 100 MB one) is cut, every piece is joined on, and the mandrel is the
-    /// one a single pass reads.
-    #[test]
-    fn a_big_file_is_read_in_pieces_as_one_pass_reads_it() {
-        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/saddle.gcode")).unwrap();
+    /// A Cura slice's layers repeated to 12 MB, as the bench makes its 100 MB file.
+    fn repeated(slice: &str) -> String {
+        let text = std::fs::read_to_string(format!("{}/{slice}", env!("CARGO_MANIFEST_DIR"))).unwrap();
         let first = text.find("\n;LAYER:0\n").unwrap() + 1;
         let end = text.rfind(";TIME_ELAPSED:").unwrap();
         let end = end + text[end..].find('\n').unwrap() + 1;
@@ -961,6 +958,14 @@ mod tests {
             }
         }
         file.push_str(&text[end..]);
+        file
+    }
+
+    /// A file big enough to be cut by itself is cut, every piece is joined on, and the mandrel
+    /// is the one a single pass reads.
+    #[test]
+    fn a_big_file_is_read_in_pieces_as_one_pass_reads_it() {
+        let file = repeated("examples/saddle.gcode");
         let seams = pieces::seams(file.as_bytes());
         if rayon::current_num_threads() < 2 {
             assert!(seams.is_empty(), "one core: one pass");
@@ -971,6 +976,24 @@ mod tests {
         assert_eq!(joined, seams.len(), "every piece joined on");
         assert!(in_pieces == read_as(file.as_bytes(), true, &[]).unwrap().0);
         assert!(Mandrel::read(file.as_bytes()).unwrap() == in_pieces);
+    }
+
+    /// A big file whose header sets relative E is read in one pass after its header, not in
+    /// pieces that could not join: the stretches handed on are the header and the rest.
+    #[test]
+    fn a_relative_e_file_is_read_in_one_pass() {
+        let file = repeated("tests/fixtures/cube_ender3_relE_fwretract.gcode");
+        let seams = pieces::seams(file.as_bytes());
+        if seams.is_empty() {
+            return; // one core
+        }
+        let passed = std::sync::Mutex::new(Vec::new());
+        let (mandrel, joined) =
+            Mandrel::read_as(file.as_bytes(), true, &seams, &|range| passed.lock().unwrap().push(range)).unwrap();
+        let first = first_layer_marker(file.as_bytes()).unwrap() + 1;
+        assert_eq!(passed.into_inner().unwrap(), [0..first, first..file.len()]);
+        assert_eq!(joined, 0);
+        assert!(mandrel == read_as(file.as_bytes(), true, &[]).unwrap().0);
     }
 
     #[test]

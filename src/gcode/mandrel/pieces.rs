@@ -121,12 +121,22 @@ impl<'f> Reader<'f> {
             pass(0..file.len());
             return 0;
         }
+        // The header first: a file that starts its layers in relative E (PrusaSlicer's default)
+        // sums E over every line, so no piece of it would join, and reading them would only come
+        // before reading them all again (100 MB: 0.158 s against one pass's 0.143).
+        self.read(file, start..first, true);
+        pass(0..first);
+        if self.state().e_is_relative() {
+            self.read(file, first..file.len(), true);
+            pass(first..file.len());
+            return 0;
+        }
         let ends: Vec<usize> = seams[1..].iter().copied().chain([last]).collect();
         let full_from = self.full_from;
         let ((), pieces) = rayon::join(
             || {
-                self.read(file, start..seams[0], true);
-                pass(0..seams[0]);
+                self.read(file, first..seams[0], true);
+                pass(first..seams[0]);
             },
             || {
                 use rayon::prelude::*;
