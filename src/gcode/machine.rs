@@ -87,7 +87,9 @@ pub fn moves(text: &[u8], mut state: MachineState) -> impl Iterator<Item = Move>
     })
 }
 
-/// A command's words after its first, by letter: the first value of each.
+/// A command's words after its first, by letter: the last value of each. Slicers never write a
+/// word twice, and firmware differ over it; the last is what the fast paths find, reading a run
+/// of moves from its end.
 struct Values([f64; 26]);
 
 impl Default for Values {
@@ -97,12 +99,9 @@ impl Default for Values {
 }
 
 impl Values {
-    /// Keeps `value` for `letter` (an upper-case ASCII letter) unless it has one already.
-    fn first(&mut self, letter: u8, value: f64) {
-        let slot = &mut self.0[(letter - b'A') as usize];
-        if slot.is_nan() {
-            *slot = value;
-        }
+    /// Keeps `value` for `letter` (an upper-case ASCII letter), in place of any before it.
+    fn set(&mut self, letter: u8, value: f64) {
+        self.0[(letter - b'A') as usize] = value;
     }
 
     fn get(&self, letter: u8) -> Option<f64> {
@@ -144,10 +143,10 @@ impl MachineState {
     pub fn execute(&mut self, code: &[u8]) -> Action {
         let mut words = scan::words(code);
         let Some((letter, number)) = words.next() else { return Action::Other };
-        // The first value of each letter (a move has a handful), without allocating.
+        // The last value of each letter (a move has a handful), without allocating.
         let mut values = Values::default();
         for (letter, value) in words.filter(|(_, v)| v.is_finite()) {
-            values.first(letter, value);
+            values.set(letter, value);
         }
         self.perform(letter, number, &values)
     }

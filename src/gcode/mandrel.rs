@@ -314,7 +314,6 @@ pub(super) fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
         _ => return None,
     };
     let mut words: [Option<&[u8]>; 5] = [None; 5]; // X Y Z E F
-    let mut repeated = false;
     let mut at = 2;
     let end = loop {
         while at < text.len() && (text[at] == b' ' || text[at] == b'\t') {
@@ -338,21 +337,20 @@ pub(super) fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
             b'F' => 4,
             _ => return None,
         };
-        repeated |= words[slot].replace(&text[start..at]).is_some();
+        words[slot] = Some(&text[start..at]); // a word given twice: its last, as the full reading keeps
     };
     if words[0].is_none() && words[1].is_none() && words[2].is_none() {
         return None; // an E-only move may be a retraction
     }
-    Some(PlainMove { rapid, words, end, repeated })
+    Some(PlainMove { rapid, words, end })
 }
 
 /// A plain move's reading: whether it is a rapid, the text of its X, Y, Z, E and F numbers (the
-/// last of each), where it ends in the text it was read from, and whether a word came twice.
+/// last of each), and where it ends in the text it was read from.
 pub(super) struct PlainMove<'a> {
     rapid: bool,
     words: [Option<&'a [u8]>; 5],
     pub(super) end: usize,
-    repeated: bool,
 }
 
 /// Where the line whose text ends at `end` of `text` is followed by the next.
@@ -516,14 +514,10 @@ impl<'f> Reader<'f> {
 
     /// Runs the line at `at` in full, when it is a plain move written plainly, from the words that
     /// `plain_move` found rather than reading them again: the outer walls' lines, which place the
-    /// mesh, take this path. A word written twice, or a number that does not read, is left to the
-    /// full reading (which keeps a word's first value, where skimming keeps its last).
+    /// mesh, take this path. A number that does not read is left to the full reading.
     fn run_plain_line_at(&mut self, file: &'f [u8], at: usize) -> Option<usize> {
         let text = &file[at..];
-        let PlainMove { rapid, words, end, repeated } = plain_move(text)?;
-        if repeated {
-            return None;
-        }
+        let PlainMove { rapid, words, end } = plain_move(text)?;
         let mut axes = [None; 5];
         for (axis, word) in axes.iter_mut().zip(words) {
             if let Some(word) = word {
@@ -865,6 +859,10 @@ mod tests {
             2 => (600u32..3000, number(), number(), number()).prop_map(|(f, x, y, e)| format!("G1 F{f} X{x} Y{y} E{e}")),
             1 => number().prop_map(|z| format!("G1 Z{z}")),
             1 => (1000u32..3000, number()).prop_map(|(f, e)| format!("G1 F{f} E{e}")),
+            // A word given twice: every reading keeps its last value.
+            1 => (number(), number(), number(), number()).prop_map(|(x, y, e, e2)| format!("G1 X{x} Y{y} E{e} E{e2}")),
+            1 => (number(), number(), number()).prop_map(|(x, x2, y)| format!("G1 X{x} X{x2} Y{y}")),
+            1 => (1000u32..9000, 1000u32..9000, number(), number()).prop_map(|(f, f2, x, y)| format!("G0 F{f} X{x} F{f2} Y{y}")),
             1 => prop::sample::select(vec![
                 ";TYPE:WALL-OUTER", ";TYPE:FILL", ";TYPE:WALL-INNER", "G92 E0", "M83", "M82", "M107", "G10", "G11", ";LAYER:oops",
                 "G1 X1 Y2 E3 ; with a comment", "G1\tX1 Y2", "", "G2 X10 Y10 I5 J0 E1",
