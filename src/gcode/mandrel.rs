@@ -475,17 +475,31 @@ impl<'f> Reader<'f> {
 
     /// Skims the run of plain moves that starts at `at` (see [`plain_run_len`]) at once, taking
     /// each word's last value from the run's end backwards; returns where the run ends. Relative
-    /// E adds up over every line, so those files are skimmed a line at a time.
+    /// E (PrusaSlicer's default) adds up over every line: there each line's E is added in turn, as
+    /// skimming the lines one at a time adds it (a relative-E Cura slice repeated to 100 MB, one
+    /// core: 0.125 s a line at a time, 0.102 s so).
     fn skim_run_at(&mut self, file: &'f [u8], at: usize) -> Option<usize> {
-        if self.may_skim(at)?.e_is_relative() {
-            return None;
-        }
+        let relative_e = self.may_skim(at)?.e_is_relative();
         let run = &file[at..at + plain_run_len(&file[at..self.full_from])];
         if run.is_empty() {
             return None;
         }
         let word_at = |i: usize| &run[i + 1..i + 1 + scan::number_len(&run[i + 1..])];
-        let last = |letter: u8| memchr::memrchr(letter, run).map(word_at);
+        if relative_e {
+            let mut e = self.state().e;
+            let mut line = 0;
+            for end in memchr::memchr_iter(b'\n', run) {
+                if let Some(i) = memchr::memrchr(b'E', &run[line..end]) {
+                    e += scan::number(word_at(line + i))?;
+                }
+                line = end + 1;
+            }
+            self.state().e = e;
+        }
+        let last = |letter: u8| match letter {
+            b'E' if relative_e => None,
+            _ => memchr::memrchr(letter, run).map(word_at),
+        };
         // The travel speed is the last F of a G0: Fs of G1 lines are passed over a line at a time.
         let mut travel_feed = None;
         let mut before = run.len();
