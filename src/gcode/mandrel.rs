@@ -451,7 +451,7 @@ impl<'f> Reader<'f> {
     fn skim(&mut self, start: usize, text: &'f [u8]) -> Option<usize> {
         let relative_e = self.may_skim(start)?.e_is_relative();
         let PlainMove { rapid, words: [x, y, z, e, feed], end, .. } = plain_move(text)?;
-        // Relative E adds up, so it is read now: the sum is the same in any order of moves.
+        // Relative E adds up, so it is read now, in file order as every reading adds it.
         if let Some(e) = e.filter(|_| relative_e) {
             self.state().e += scan::number(e)?;
         }
