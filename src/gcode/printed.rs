@@ -247,7 +247,9 @@ fn distinct<'l>(file: &[u8], layers: &[&'l LayerSpan]) -> Vec<&'l LayerSpan> {
         .zip(&bodies)
         .map(|(l, b)| {
             let s = &l.start;
-            let at = [s.position.x, s.position.y, s.position.z, s.e].map(f64::to_bits);
+            // In relative E a move's extrusion is its own word, whatever the E it starts from.
+            let e = if s.e_is_relative() { 0.0 } else { s.e };
+            let at = [s.position.x, s.position.y, s.position.z, e].map(f64::to_bits);
             (l.z.to_bits(), at, [s.relative_xyz, s.relative_e, s.retracted], b.len())
         })
         .collect();
@@ -383,6 +385,19 @@ mod tests {
         let printed =
             PrintedTop::read(file.as_bytes(), &mandrel.layer_spans, (0.0, 1.0), DVec2::ZERO, DVec2::splat(20.0), 0.4);
         assert_eq!(printed.at(DVec2::new(10.0, 5.0)), Some(0.2f32 as f64));
+    }
+
+    /// In relative E the E a layer starts from changes none of its beads, so a layer repeating
+    /// the one before it is left out whatever the running sum: a tall relative-E print repeated
+    /// its top layers' drawing for every copy (a 100 MB file: 0.095 s).
+    #[test]
+    fn a_repeated_relative_e_layer_is_drawn_once() {
+        let layer = "G1 X15 Y5 E5\nG0 X5 Y5\n;TIME_ELAPSED:1\n";
+        let file = format!("M83\n;LAYER:0\nG1 X5 Y5 Z0.2 E10\n;TIME_ELAPSED:1\n;LAYER:1\n{layer};LAYER:2\n{layer}");
+        let mandrel = crate::gcode::Mandrel::read(file.as_bytes()).unwrap();
+        let [_, first, second] = &mandrel.layer_spans[..] else { panic!("three layers") };
+        assert_ne!(first.start.e, second.start.e, "the running sum moved on");
+        assert_eq!(distinct(file.as_bytes(), &[first, second]).len(), 1);
     }
 
     /// Whichever bucket a cell falls in, its top is the highest of all the beads that cover its
