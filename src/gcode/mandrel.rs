@@ -991,7 +991,8 @@ mod tests {
     }
 
     /// A big file whose header sets relative E is read in one pass after its header, not in
-    /// pieces that could not join: the stretches handed on are the header and the rest.
+    /// pieces that could not join: the stretches handed on are the header, then the layers from
+    /// seam to seam, each handed on as soon as one pass has read it.
     #[test]
     fn a_relative_e_file_is_read_in_one_pass() {
         let file = repeated("tests/fixtures/cube_ender3_relE_fwretract.gcode");
@@ -1003,7 +1004,11 @@ mod tests {
         let (mandrel, joined) =
             Mandrel::read_as(file.as_bytes(), true, &seams, &|range| passed.lock().unwrap().push(range)).unwrap();
         let first = first_layer_marker(file.as_bytes()).unwrap() + 1;
-        assert_eq!(passed.into_inner().unwrap(), [0..first, first..file.len()]);
+        let mut passed = passed.into_inner().unwrap();
+        passed.sort_by_key(|range| range.start);
+        let ends = seams.iter().copied().chain([file.len()]);
+        let stretches = [0, first].into_iter().chain(seams.iter().copied()).zip([first].into_iter().chain(ends));
+        assert_eq!(passed, stretches.map(|(from, to)| from..to).collect::<Vec<_>>());
         assert_eq!(joined, 0);
         assert!(mandrel == read_as(file.as_bytes(), true, &[]).unwrap().0);
     }

@@ -123,12 +123,21 @@ impl<'f> Reader<'f> {
         }
         // The header first: a file that starts its layers in relative E (PrusaSlicer's default)
         // sums E over every line, so no piece of it would join, and reading them would only come
-        // before reading them all again (100 MB: 0.158 s against one pass's 0.143).
+        // before reading them all again (100 MB: 0.158 s against one pass's 0.143). It is read in
+        // one pass, each stretch up to a seam handed on to another core as soon as it is read,
+        // so that the filter's writing of it goes on beside the reading.
         self.read(file, start..first, true);
         pass(0..first);
         if self.state().e_is_relative() {
-            self.read(file, first..file.len(), true);
-            pass(first..file.len());
+            rayon::scope(|scope| {
+                let mut at = first;
+                for end in seams.iter().copied().chain([file.len()]) {
+                    self.read(file, at..end, true);
+                    let stretch = at..end;
+                    scope.spawn(move |_| pass(stretch));
+                    at = end;
+                }
+            });
             return 0;
         }
         let ends: Vec<usize> = seams[1..].iter().copied().chain([last]).collect();
