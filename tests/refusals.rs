@@ -175,3 +175,19 @@ fn a_move_outside_the_build_volume_is_refused() {
     let narrow: Vec<String> = args.iter().cloned().chain(["--bed".to_string(), "120,235,250".to_string()]).collect();
     refused(&strs(&narrow), None, &["outside the build volume", "0.0..120.0"]);
 }
+
+/// An output in a folder that is not there: the message names the output as given and says why,
+/// and not the temporary file's name beside it, which the user never gave.
+#[test]
+fn an_output_folder_that_is_not_there() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("no such folder").join("combined.gcode");
+    let out =
+        conformal().args(strs(&with(SADDLE_STL, "hilbert:order=2,size=6"))).arg("-o").arg(&target).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(out.stdout.is_empty());
+    assert!(err.contains(path(&target)), "{err}");
+    assert!(err.contains("No such file or directory"), "{err}");
+    assert!(!err.contains(".conformal-"), "{err}");
+}

@@ -44,10 +44,13 @@ impl PendingFile {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
         };
-        let temp = tempfile::Builder::new()
-            .prefix(".conformal-")
-            .tempfile_in(dir)
-            .map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+        // A folder that is not there is told in the system's words about the folder: tempfile's
+        // add the name of the temporary file, which the user never gave (`… at path
+        // "dir/.conformal-8zSTFy"`).
+        let temp = tempfile::Builder::new().prefix(".conformal-").tempfile_in(dir).map_err(|source| {
+            let source = std::fs::metadata(dir).err().unwrap_or(source);
+            Error::Io { path: path.display().to_string(), source }
+        })?;
         Ok(Self { temp, path: path.to_path_buf() })
     }
 
