@@ -9,7 +9,7 @@ use glam::DVec3;
 const MOST_KEPT: usize = 8192;
 
 /// The sample is every wall line (all its segments: an arc has several) whose level is at least
-/// the sample's: a line's level is the number of trailing zero bits of a hash of where it starts
+/// the sample's: a line's level is the number of leading zero bits of a hash of where it starts
 /// in the file, so each level up keeps a random half of the lines, spread over every wall alike.
 /// A line's level depends on nothing but its place, so pieces of a file read apart sample as the
 /// whole file read at once does. (The first line of each window of the file, tried before, kept
