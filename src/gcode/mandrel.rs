@@ -237,11 +237,13 @@ impl Mandrel {
         let full_from = if skim { last_layer_marker(file) } else { 0 };
         let mut reader = Reader { full_from, ..Reader::default() };
         let start = scan::text_start(file);
+        if start > 0 {
+            pass(0..start); // a byte-order mark, which no reading covers
+        }
         let joined = if skim && !seams.is_empty() {
             reader.read_in_pieces(file, start, seams, pass)
         } else {
-            reader.read(file, start..file.len(), skim);
-            pass(0..file.len());
+            reader.read_then_pass(file, start..file.len(), skim, pass);
             0
         };
         Ok((reader.finish(file.len())?, joined))
@@ -416,6 +418,18 @@ impl<'f> Reader<'f> {
                 }
             };
         }
+    }
+
+    /// Reads the lines that start in `range`, then hands those bytes on to `pass`.
+    fn read_then_pass(
+        &mut self,
+        file: &'f [u8],
+        range: Range<usize>,
+        skim: bool,
+        pass: &(dyn Fn(Range<usize>) + Sync),
+    ) {
+        self.read(file, range.clone(), skim);
+        pass(range);
     }
 
     /// Brings the skimmed moves into the state.

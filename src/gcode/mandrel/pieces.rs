@@ -117,8 +117,7 @@ impl<'f> Reader<'f> {
         seams.sort_unstable();
         seams.dedup();
         if seams.is_empty() || !opens_a_layer(file, last) {
-            self.read(file, start..file.len(), true);
-            pass(0..file.len());
+            self.read_then_pass(file, start..file.len(), true, pass);
             return 0;
         }
         // The header first: a file that starts its layers in relative E (PrusaSlicer's default)
@@ -126,8 +125,7 @@ impl<'f> Reader<'f> {
         // before reading them all again (100 MB: 0.158 s against one pass's 0.143). It is read in
         // one pass, each stretch up to a seam handed on to another core as soon as it is read,
         // so that the filter's writing of it goes on beside the reading.
-        self.read(file, start..first, true);
-        pass(0..first);
+        self.read_then_pass(file, start..first, true, pass);
         if self.state().e_is_relative() {
             rayon::scope(|scope| {
                 let mut at = first;
@@ -143,17 +141,10 @@ impl<'f> Reader<'f> {
         let ends: Vec<usize> = seams[1..].iter().copied().chain([last]).collect();
         let full_from = self.full_from;
         let ((), pieces) = rayon::join(
-            || {
-                self.read(file, first..seams[0], true);
-                pass(first..seams[0]);
-            },
+            || self.read_then_pass(file, first..seams[0], true, pass),
             || {
                 use rayon::prelude::*;
-                let read = |(&seam, &end): (&usize, &usize)| {
-                    let piece = read_piece(file, full_from, first, seam..end);
-                    pass(seam..end);
-                    piece
-                };
+                let read = |(&seam, &end)| read_piece(file, full_from, first, seam..end, pass);
                 seams.par_iter().zip(&ends).map(read).collect::<Vec<_>>()
             },
         );
@@ -168,8 +159,7 @@ impl<'f> Reader<'f> {
                 self.read(file, seam..end, true);
             }
         }
-        self.read(file, last..file.len(), true);
-        pass(last..file.len());
+        self.read_then_pass(file, last..file.len(), true, pass);
         joined
     }
 
@@ -208,13 +198,14 @@ impl<'f> Reader<'f> {
 }
 
 /// The layers in `piece`, read from a guess of the machine at its start: what reading from a
-/// layer marker some way before it (not before `first`, the first layer's) arrives at. Returns
-/// the guess with the reading.
+/// layer marker some way before it (not before `first`, the first layer's) arrives at, and handed
+/// on to `pass`. Returns the guess with the reading.
 fn read_piece<'f>(
     file: &'f [u8],
     full_from: usize,
     first: usize,
-    piece: std::ops::Range<usize>,
+    piece: Range<usize>,
+    pass: &(dyn Fn(Range<usize>) + Sync),
 ) -> (Carried, Reader<'f>) {
     let seam = piece.start;
     let limit = seam.saturating_sub(GUESS_BYTES).max(first);
@@ -223,6 +214,6 @@ fn read_piece<'f>(
     guess.read(file, from..seam, true);
     guess.settle();
     let mut later = Reader::within_layers(full_from, guess.carried());
-    later.read(file, piece, true);
+    later.read_then_pass(file, piece, true, pass);
     (guess.carried(), later)
 }
