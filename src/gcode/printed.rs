@@ -371,17 +371,23 @@ mod tests {
         assert_eq!(printed.at(DVec2::new(25.0, 25.0)), None);
     }
 
+    /// A file of three layers at 0.2 mm, after `header`: a first that extrudes 10 mm on the way
+    /// to (5, 5), then `layer` twice, which must leave the head back at (5, 5).
+    fn layer_repeated(header: &str, layer: &str) -> (String, crate::gcode::Mandrel) {
+        let file = format!("{header};LAYER:0\nG1 X5 Y5 Z0.2 E10\n;TIME_ELAPSED:1\n;LAYER:1\n{layer};LAYER:2\n{layer}");
+        let mandrel = crate::gcode::Mandrel::read(file.as_bytes()).unwrap();
+        let [_, first, second] = &mandrel.layer_spans[..] else { panic!("three layers") };
+        assert_eq!((first.z, first.start.position), (second.z, second.start.position));
+        assert_ne!(first.start.e, second.start.e, "the second repeat starts from another E");
+        (file, mandrel)
+    }
+
     /// A layer whose bytes repeat the one before it, from the same place at the same height,
     /// still counts when it starts from another E: there its move lays a bead, where the one
     /// before only brought the extruder back.
     #[test]
     fn a_repeated_layer_from_another_e_is_drawn() {
-        let layer = "G1 X15 Y5 E5\nG0 X5 Y5 E0\n;TIME_ELAPSED:1\n";
-        let file = format!(";LAYER:0\nG1 X5 Y5 Z0.2 E10\n;TIME_ELAPSED:1\n;LAYER:1\n{layer};LAYER:2\n{layer}");
-        let mandrel = crate::gcode::Mandrel::read(file.as_bytes()).unwrap();
-        let [_, first, second] = &mandrel.layer_spans[..] else { panic!("three layers") };
-        assert_eq!((first.z, first.start.position), (second.z, second.start.position));
-        assert_ne!(first.start.e, second.start.e);
+        let (file, mandrel) = layer_repeated("", "G1 X15 Y5 E5\nG0 X5 Y5 E0\n;TIME_ELAPSED:1\n");
         let printed =
             PrintedTop::read(file.as_bytes(), &mandrel.layer_spans, (0.0, 1.0), DVec2::ZERO, DVec2::splat(20.0), 0.4);
         assert_eq!(printed.at(DVec2::new(10.0, 5.0)), Some(0.2f32 as f64));
@@ -392,11 +398,8 @@ mod tests {
     /// its top layers' drawing for every copy (a 100 MB file: 0.095 s).
     #[test]
     fn a_repeated_relative_e_layer_is_drawn_once() {
-        let layer = "G1 X15 Y5 E5\nG0 X5 Y5\n;TIME_ELAPSED:1\n";
-        let file = format!("M83\n;LAYER:0\nG1 X5 Y5 Z0.2 E10\n;TIME_ELAPSED:1\n;LAYER:1\n{layer};LAYER:2\n{layer}");
-        let mandrel = crate::gcode::Mandrel::read(file.as_bytes()).unwrap();
+        let (file, mandrel) = layer_repeated("M83\n", "G1 X15 Y5 E5\nG0 X5 Y5\n;TIME_ELAPSED:1\n");
         let [_, first, second] = &mandrel.layer_spans[..] else { panic!("three layers") };
-        assert_ne!(first.start.e, second.start.e, "the running sum moved on");
         assert_eq!(distinct(file.as_bytes(), &[first, second]).len(), 1);
     }
 
