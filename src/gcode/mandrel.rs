@@ -1004,6 +1004,30 @@ mod tests {
         assert!(Mandrel::read(file.as_bytes()).unwrap() == in_pieces);
     }
 
+    /// The pieces shrink along the file, so that the cores, taking them in order, finish within a
+    /// small piece of each other: none is longer than the one before by more than a layer, and
+    /// the last are about the least size.
+    #[test]
+    fn a_big_files_pieces_shrink_towards_its_end() {
+        let file = repeated("examples/saddle.gcode");
+        let seams = pieces::seams(file.as_bytes());
+        if seams.is_empty() {
+            return; // one core
+        }
+        let bytes = file.as_bytes();
+        let markers: Vec<usize> = memchr::memmem::find_iter(bytes, b"\n;LAYER:").collect();
+        let longest_layer = markers.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+        let first = first_layer_marker(bytes).unwrap() + 1;
+        let last = last_layer_marker(bytes) + 1;
+        let bounds: Vec<usize> = [first].into_iter().chain(seams.iter().copied()).chain([last]).collect();
+        let sizes: Vec<usize> = bounds.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!(sizes.len() >= 4, "{sizes:?}");
+        assert!(sizes.windows(2).all(|w| w[1] <= w[0] + longest_layer), "{sizes:?}");
+        let least = pieces::LEAST_PIECE_BYTES;
+        assert!(sizes[..sizes.len() - 1].iter().all(|&s| s >= least), "{sizes:?}");
+        assert!(sizes[sizes.len() - 2] <= least + longest_layer, "{sizes:?}");
+    }
+
     /// A big file whose header sets relative E is read in one pass after its header, not in
     /// pieces that could not join: the stretches handed on are the header, then the layers from
     /// seam to seam, each handed on as soon as one pass has read it.
