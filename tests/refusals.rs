@@ -176,18 +176,29 @@ fn a_move_outside_the_build_volume_is_refused() {
     refused(&strs(&narrow), None, &["outside the build volume", "0.0..120.0"]);
 }
 
-/// An output in a folder that is not there: the message names the output as given and says why,
-/// and not the temporary file's name beside it, which the user never gave.
+/// An output in a folder that is not there, or under a file as if it were a folder: the message
+/// names the output as given and says why, in the system's words, and not the temporary file's
+/// name beside it, which the user never gave.
 #[test]
-fn an_output_folder_that_is_not_there() {
+fn an_output_where_no_file_can_be_made() {
     let dir = tempfile::tempdir().unwrap();
-    let target = dir.path().join("no such folder").join("combined.gcode");
-    let out =
-        conformal().args(strs(&with(SADDLE_STL, "hilbert:order=2,size=6"))).arg("-o").arg(&target).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(out.stdout.is_empty());
-    assert!(err.contains(path(&target)), "{err}");
-    assert!(err.contains("No such file or directory"), "{err}");
-    assert!(!err.contains(".conformal-"), "{err}");
+    let file = dir.path().join("a file");
+    std::fs::write(&file, OLD).unwrap();
+    for (target, why) in [
+        (dir.path().join("no such folder").join("combined.gcode"), "No such file or directory"),
+        (file.join("combined.gcode"), "Not a directory"),
+    ] {
+        let out = conformal()
+            .args(strs(&with(SADDLE_STL, "hilbert:order=2,size=6")))
+            .arg("-o")
+            .arg(&target)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(out.stdout.is_empty());
+        assert!(err.contains(path(&target)) && err.contains(why), "{err}");
+        assert!(!err.contains(".conformal-"), "{err}");
+    }
+    assert_eq!(std::fs::read(&file).unwrap(), OLD, "the file taken for a folder is left as it was");
 }

@@ -44,11 +44,15 @@ impl PendingFile {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
         };
-        // A folder that is not there is told in the system's words about the folder: tempfile's
-        // add the name of the temporary file, which the user never gave (`… at path
-        // "dir/.conformal-8zSTFy"`).
+        // Told in the system's words, about the folder when it is not there. Tempfile's words end
+        // with the name of the temporary file (`… at path "dir/.conformal-8zSTFy"`), which the
+        // user never gave, and its error keeps the system's only inside that text.
         let temp = tempfile::Builder::new().prefix(".conformal-").tempfile_in(dir).map_err(|source| {
-            let source = std::fs::metadata(dir).err().unwrap_or(source);
+            let without_name = |e: io::Error| match e.to_string().rsplit_once(" at path ") {
+                Some((system, _)) => io::Error::new(e.kind(), system.to_string()),
+                None => e,
+            };
+            let source = std::fs::metadata(dir).err().unwrap_or_else(|| without_name(source));
             Error::Io { path: path.display().to_string(), source }
         })?;
         Ok(Self { temp, path: path.to_path_buf() })
