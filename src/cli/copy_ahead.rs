@@ -89,7 +89,7 @@ fn write_at(_: &File, _: &[u8], _: u64) -> io::Result<()> {
 }
 
 /// Writes the combined file into `out`, mandrel bytes by the kernel from `source`, leaving in
-/// place the input range `ahead` that [`copy_layers`] wrote, where it sits at the right offset.
+/// place the input range `ahead` that [`LayersAhead`] wrote, where it sits at the right offset.
 pub fn write_combined(
     out: &mut File,
     source: &mut File,

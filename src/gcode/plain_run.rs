@@ -216,7 +216,7 @@ fn classes_avx512(block: &[u8; 64]) -> Classes {
     }
 }
 
-/// The classes a byte at a time: the reference for the AVX2 version and the nibble tables.
+/// The classes a byte at a time: the reference for the AVX2 and AVX-512 versions and the nibble tables.
 #[cfg(test)]
 fn classes_bytewise(block: &[u8; 64]) -> Classes {
     let mut c = Classes::default();
