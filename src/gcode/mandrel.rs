@@ -833,14 +833,23 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// [`Mandrel::read_as`], checking on every reading that each byte of the file was handed on
-    /// once, in one pass or in pieces.
-    fn read_as(file: &[u8], skim: bool, seams: &[usize]) -> Result<(Mandrel, usize), GcodeError> {
+    /// A mandrel read, and how many pieces were joined on.
+    type Reading = Result<(Mandrel, usize), GcodeError>;
+
+    /// [`Mandrel::read_as`], and the stretches it handed on, in file order.
+    fn read_passing(file: &[u8], skim: bool, seams: &[usize]) -> (Reading, Vec<Range<usize>>) {
         let passed = std::sync::Mutex::new(Vec::new());
         let read = Mandrel::read_as(file, skim, seams, &|range| passed.lock().unwrap().push(range));
+        let mut passed = passed.into_inner().unwrap();
+        passed.sort_by_key(|range| range.start);
+        (read, passed)
+    }
+
+    /// [`Mandrel::read_as`], checking on every reading that each byte of the file was handed on
+    /// once, in one pass or in pieces.
+    fn read_as(file: &[u8], skim: bool, seams: &[usize]) -> Reading {
+        let (read, passed) = read_passing(file, skim, seams);
         if read.is_ok() {
-            let mut passed = passed.into_inner().unwrap();
-            passed.sort_by_key(|range| range.start);
             let end = passed.iter().fold(0, |at, range| {
                 assert_eq!(range.start, at, "stretches handed on: {passed:?}");
                 range.end
@@ -967,6 +976,14 @@ mod tests {
         }
     }
 
+    /// A Cura slice's layers repeated to 12 MB, as the bench makes its 100 MB file, and where it
+    /// is cut; `None` on one core, where it is read in one pass.
+    fn repeated_and_cut(slice: &str) -> Option<(String, Vec<usize>)> {
+        let file = repeated(slice);
+        let seams = pieces::seams(file.as_bytes());
+        (!seams.is_empty()).then_some((file, seams))
+    }
+
     /// A Cura slice's layers repeated to 12 MB, as the bench makes its 100 MB file.
     fn repeated(slice: &str) -> String {
         let text = std::fs::read_to_string(format!("{}/{slice}", env!("CARGO_MANIFEST_DIR"))).unwrap();
@@ -1011,11 +1028,7 @@ mod tests {
     /// the last are about the least size.
     #[test]
     fn a_big_files_pieces_shrink_towards_its_end() {
-        let file = repeated("examples/saddle.gcode");
-        let seams = pieces::seams(file.as_bytes());
-        if seams.is_empty() {
-            return; // one core
-        }
+        let Some((file, seams)) = repeated_and_cut("examples/saddle.gcode") else { return };
         let bytes = file.as_bytes();
         let markers: Vec<usize> = memchr::memmem::find_iter(bytes, b"\n;LAYER:").collect();
         let longest_layer = markers.windows(2).map(|w| w[1] - w[0]).max().unwrap();
@@ -1035,17 +1048,10 @@ mod tests {
     /// seam to seam, each handed on as soon as one pass has read it.
     #[test]
     fn a_relative_e_file_is_read_in_one_pass() {
-        let file = repeated("tests/fixtures/cube_ender3_relE_fwretract.gcode");
-        let seams = pieces::seams(file.as_bytes());
-        if seams.is_empty() {
-            return; // one core
-        }
-        let passed = std::sync::Mutex::new(Vec::new());
-        let (mandrel, joined) =
-            Mandrel::read_as(file.as_bytes(), true, &seams, &|range| passed.lock().unwrap().push(range)).unwrap();
+        let Some((file, seams)) = repeated_and_cut("tests/fixtures/cube_ender3_relE_fwretract.gcode") else { return };
+        let (read, passed) = read_passing(file.as_bytes(), true, &seams);
+        let (mandrel, joined) = read.unwrap();
         let first = first_layer_marker(file.as_bytes()).unwrap() + 1;
-        let mut passed = passed.into_inner().unwrap();
-        passed.sort_by_key(|range| range.start);
         let ends = seams.iter().copied().chain([file.len()]);
         let stretches = [0, first].into_iter().chain(seams.iter().copied()).zip([first].into_iter().chain(ends));
         assert_eq!(passed, stretches.map(|(from, to)| from..to).collect::<Vec<_>>());
