@@ -7,6 +7,7 @@
 //! its bed, emits the new layers and splices them in. [`cli`] only wires these together, for the
 //! binary and for the fuzz targets, which drive the whole filter in-process.
 
+mod bucket_sort;
 pub mod cli;
 pub mod error;
 mod fixed;

@@ -4,6 +4,7 @@
 
 use super::machine::{self, Move};
 use super::mandrel::LayerSpan;
+use crate::bucket_sort::bucket_sort;
 use crate::whole_numbers::{first_after, first_at_or_after};
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
@@ -47,7 +48,7 @@ struct Bead {
 struct Buckets {
     side: usize,
     nx: usize,
-    starts: Vec<usize>,
+    starts: Vec<u32>,
     beads: Vec<u32>,
 }
 
@@ -198,8 +199,8 @@ impl Grid {
 
 impl Buckets {
     fn file(grid: &Grid, beads: &[Bead], half: f64) -> Self {
-        let side = ((BUCKET_MM / grid.cell).round() as usize).max(grid.nx.max(grid.ny).div_ceil(MAX_BUCKETS_A_SIDE));
-        let side = side.max(1);
+        let side =
+            ((BUCKET_MM / grid.cell).round() as usize).max(grid.nx.max(grid.ny).div_ceil(MAX_BUCKETS_A_SIDE)).max(1);
         let nx = grid.nx.div_ceil(side);
         // Worked out on every core, a share of the beads each, in order.
         const SHARE: usize = 1024;
@@ -208,24 +209,15 @@ impl Buckets {
             .enumerate()
             .flat_map_iter(|(k, share)| grid.bucket_pairs(share, k * SHARE, half, side))
             .collect();
-        let mut starts = vec![0usize; nx * grid.ny.div_ceil(side) + 1];
-        pairs.iter().for_each(|&(k, _)| starts[k + 1] += 1);
-        for k in 1..starts.len() {
-            starts[k] += starts[k - 1];
-        }
-        let mut next = starts.clone();
-        let mut filed = vec![0u32; pairs.len()];
-        for (k, bead) in pairs {
-            filed[next[k]] = bead;
-            next[k] += 1;
-        }
-        Buckets { side, nx, starts, beads: filed }
+        // In pair order, so each bucket keeps its beads highest first.
+        let (starts, order) = bucket_sort(nx * grid.ny.div_ceil(side), pairs.len(), |i| std::iter::once(pairs[i].0));
+        Buckets { side, nx, starts, beads: order.into_iter().map(|i| pairs[i as usize].1).collect() }
     }
 
     /// The beads filed in the bucket of cell (cx, cy).
     fn of(&self, cx: usize, cy: usize) -> &[u32] {
         let k = (cy / self.side) * self.nx + cx / self.side;
-        &self.beads[self.starts[k]..self.starts[k + 1]]
+        &self.beads[self.starts[k] as usize..self.starts[k + 1] as usize]
     }
 }
 
