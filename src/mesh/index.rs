@@ -10,6 +10,8 @@
 //! edge or a vertex lies in every triangle around it: no ray slips between facets, which is what
 //! BVH ray tracers with floating-point slab and edge tests get wrong on grid-aligned patterns.
 
+mod front;
+
 use super::{Frame, Mesh, Triangle};
 use crate::bucket_sort::bucket_sort;
 use crate::prefetch::prefetch;
@@ -17,6 +19,7 @@ use glam::{DVec2, DVec3, Vec2};
 use rayon::prelude::*;
 use robust::{Coord, orient2d};
 use std::mem::MaybeUninit;
+use std::sync::atomic::AtomicBool;
 
 /// Where a ray met the mesh: a small named struct rather than a tuple.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,7 +66,9 @@ struct Flat {
     triangle: u32,
     /// The sign of the projected area; 0 for facets seen edge-on, which rays never enter (their
     /// edges belong to neighbours too) but which still count for distance queries.
-    winding: f32,
+    winding: i8,
+    /// Nothing else may hide it where it is: see [`front`].
+    front: bool,
 }
 
 struct Grid {
@@ -153,9 +158,16 @@ impl ToPlane for StraightDown {
     }
 }
 
-/// The point of the record's triangle on the ray through `q`, if the closed projected triangle
-/// holds `q`.
-fn point_on(flat: &Flat, q: DVec2, plane: impl ToPlane) -> Option<DVec3> {
+/// Where the ray through a plane point meets a record's facet.
+struct Met {
+    point: DVec3,
+    /// Off the facet's edges, inside it: see [`front`].
+    inside: bool,
+}
+
+/// Where the ray through `q` meets the record's triangle, if the closed projected triangle holds
+/// `q`.
+fn point_on(flat: &Flat, q: DVec2, plane: impl ToPlane) -> Option<Met> {
     let s = f64::from(flat.winding);
     // The box first: most candidates fail it, for a few comparisons.
     if s == 0.0 || q.cmplt(flat.lo.as_dvec2()).any() || q.cmpgt(flat.hi.as_dvec2()).any() {
@@ -175,7 +187,8 @@ fn point_on(flat: &Flat, q: DVec2, plane: impl ToPlane) -> Option<DVec3> {
     if wc < 0.0 {
         return None;
     }
-    Some(plane.lift(q, corners, DVec3::new(wa, wb, wc), wa + wb + wc))
+    let point = plane.lift(q, corners, DVec3::new(wa, wb, wc), wa + wb + wc);
+    Some(Met { point, inside: wa > 0.0 && wb > 0.0 && wc > 0.0 })
 }
 
 fn coord(p: DVec2) -> Coord<f64> {
@@ -190,12 +203,22 @@ impl PlanarIndex {
         let mut grid = Grid::frame(lo, hi, triangles.len());
         // Records go in the order of the cells holding their box's low corner (a counting sort):
         // the records a cell lists are then near each other, and near the next cell's.
-        let home: Vec<usize> = boxes().map(|(lo, _)| grid.cell_number(lo)).collect();
-        let (_, order) = bucket_sort(grid.nx * grid.ny, home.len(), |t| std::iter::once(home[t]));
+        let home: Vec<u32> = boxes().map(|(lo, _)| grid.cell_number(lo) as u32).collect();
+        let (_, order) = bucket_sort(grid.nx * grid.ny, home.len(), |t| std::iter::once(home[t] as usize));
         drop(home);
-        let flat: Vec<Flat> = order.par_iter().map(|&t| Flat::new(&triangles[t as usize], t, frame)).collect();
+        let (mut flat, mut reach) = (Vec::with_capacity(order.len()), Vec::new());
+        crate::huge_pages::fault_in_spare(&mut flat);
+        order
+            .par_iter()
+            .map(|&t| {
+                let record = Flat::new(&triangles[t as usize], t, frame);
+                let (x, y) = grid.span(record.lo.as_dvec2(), record.hi.as_dvec2());
+                let start = [*x.start(), *y.start()].map(|c| c as u16);
+                (record, front::Reach { max_depth: record.max_depth(frame), start })
+            })
+            .unzip_into_vecs(&mut flat, &mut reach);
         drop(order);
-        grid.file(&flat);
+        grid.file(&mut flat, &reach, frame);
         Self { frame, flat, grid }
     }
 
@@ -206,39 +229,43 @@ impl PlanarIndex {
 
     /// The first surface met by the ray through plane point `q`, or `None` where it misses.
     pub fn first_hit(&self, q: DVec2) -> Option<Hit> {
-        let list = self.grid.cell_at(q)?;
+        let cell = self.grid.cell_number_at(q)?;
         match self.straight_down() {
-            true => self.first_hit_in(list, q, StraightDown),
-            false => self.first_hit_in(list, q, self.frame),
+            true => self.first_hit_in(cell, q, StraightDown),
+            false => self.first_hit_in(cell, q, self.frame),
         }
     }
 
-    /// Whether the rays run along −Z, whose plane points [`StraightDown`] picks.
     fn straight_down(&self) -> bool {
-        (self.frame.u, self.frame.v) == (DVec3::X, DVec3::Y)
+        straight_down(&self.frame)
     }
 
-    /// The first hit among the triangles of `list`, the cell holding `q`.
-    fn first_hit_in(&self, list: &[u32], q: DVec2, plane: impl ToPlane) -> Option<Hit> {
+    /// The first hit among the triangles of cell number `cell`, which holds `q`.
+    fn first_hit_in(&self, cell: usize, q: DVec2, plane: impl ToPlane) -> Option<Hit> {
         let mut best: Option<(f64, &Flat, DVec3)> = None;
-        for &id in list {
+        for &id in self.grid.list(cell) {
             let flat = &self.flat[id as usize];
             if best.is_some_and(|(d, _, _)| f64::from(flat.min_depth) > d) {
                 break;
             }
-            let Some(point) = point_on(flat, q, plane) else { continue };
-            let depth = self.frame.depth(point);
+            let Some(met) = point_on(flat, q, plane) else { continue };
+            if met.inside && flat.front {
+                return Some(self.hit(flat, met.point));
+            }
+            let depth = self.frame.depth(met.point);
             if best.is_none_or(|(d, b, _)| depth < d || (depth == d && flat.triangle < b.triangle)) {
-                best = Some((depth, flat, point));
+                best = Some((depth, flat, met.point));
             }
         }
-        best.map(|(_, flat, point)| {
-            let mut normal = flat.facet.area_vector().normalize();
-            if normal.dot(self.frame.dir) > 0.0 {
-                normal = -normal;
-            }
-            Hit { point, normal, triangle: flat.triangle }
-        })
+        best.map(|(_, flat, point)| self.hit(flat, point))
+    }
+
+    fn hit(&self, flat: &Flat, point: DVec3) -> Hit {
+        let mut normal = flat.facet.area_vector().normalize();
+        if normal.dot(self.frame.dir) > 0.0 {
+            normal = -normal;
+        }
+        Hit { point, normal, triangle: flat.triangle }
     }
 
     /// Appends each point's first hit to `hits`, or [`Hit::UNSET`] where its ray misses, and
@@ -299,7 +326,7 @@ impl PlanarIndex {
         let g = &self.grid;
         let mut missed = Vec::new();
         let mut cast = |i: usize, q: DVec2, cell: Option<usize>, slot: &mut MaybeUninit<Hit>| {
-            let hit = cell.and_then(|c| self.first_hit_in(g.list(c), q, plane));
+            let hit = cell.and_then(|c| self.first_hit_in(c, q, plane));
             if hit.is_none() {
                 missed.push(i);
             }
@@ -447,8 +474,9 @@ impl Grid {
         }
     }
 
-    /// Files every record in each cell its box touches, least deep first.
-    fn file(&mut self, flat: &[Flat]) {
+    /// Files every record in each cell its box touches, least deep first, and marks those in
+    /// front.
+    fn file(&mut self, flat: &mut [Flat], reach: &[front::Reach], frame: Frame) {
         let cells = self.nx * self.ny;
         let grid = &*self;
         let (counts, mut ids) = bucket_sort(cells, flat.len(), |id| {
@@ -471,18 +499,28 @@ impl Grid {
             groups.push((first, group));
             rest = tail;
         }
+        let records = &*flat;
+        let in_front: Vec<AtomicBool> = records.iter().map(|r| AtomicBool::new(r.winding != 0)).collect();
         groups.into_par_iter().for_each(|(first, group)| {
+            let (mut keys, mut screen) = (Vec::new(), front::Screen::default());
             let base = counts[first];
             for c in first..(first + GROUP).min(cells) {
                 let cell = &mut group[(counts[c] - base) as usize..(counts[c + 1] - base) as usize];
-                if cell.len() > 1 {
-                    cell.sort_unstable_by(|a, b| {
-                        let (a, b) = (&flat[*a as usize], &flat[*b as usize]);
-                        a.min_depth.total_cmp(&b.min_depth).then(a.triangle.cmp(&b.triangle))
-                    });
+                // Each record's sort key read once, rather than at every comparison.
+                keys.clear();
+                keys.extend(cell.iter().map(|&id| records[id as usize].depth_order(id)));
+                keys.sort_unstable();
+                for (slot, key) in cell.iter_mut().zip(&keys) {
+                    *slot = *key as u32;
+                }
+                let position = grid.position(c);
+                match straight_down(&frame) {
+                    true => screen.cell(cell, position, records, reach, StraightDown, &in_front),
+                    false => screen.cell(cell, position, records, reach, frame, &in_front),
                 }
             }
         });
+        flat.par_iter_mut().zip(in_front).for_each(|(r, front)| r.front = front.into_inner());
         self.starts = counts;
         self.ids = ids;
         self.build_pyramid(flat);
@@ -573,15 +611,16 @@ impl Grid {
         self.index(self.axis(q.x, self.origin.x, self.nx), self.axis(q.y, self.origin.y, self.ny))
     }
 
-    fn cell_at(&self, q: DVec2) -> Option<&[u32]> {
-        self.cell_number_at(q).map(|c| self.list(c))
-    }
-
     /// Every id filed in the cells that the box `lo..hi` touches (an id may repeat).
     fn cells_in(&self, lo: DVec2, hi: DVec2) -> impl Iterator<Item = &u32> {
         let (x, y) = self.span(lo, hi);
         y.flat_map(move |cy| x.clone().flat_map(move |cx| self.cell(cx, cy)))
     }
+}
+
+/// Whether the rays run along −Z, whose plane points [`StraightDown`] picks.
+fn straight_down(frame: &Frame) -> bool {
+    (frame.u, frame.v) == (DVec3::X, DVec3::Y)
 }
 
 /// The nearest f32 no greater than `v`.
@@ -600,25 +639,45 @@ fn plane_box(corners: &[DVec2; 3]) -> (DVec2, DVec2) {
     (corners[0].min(corners[1]).min(corners[2]), corners[0].max(corners[1]).max(corners[2]))
 }
 
+/// A hit's depth is worked out in f64 from weighted corners, so it may come out a few roundings
+/// beyond its corners' range: bounds on it are set this much further out, or a query could stop
+/// before a facet that ties with its hit (and the tie would not go to the lower number).
+fn depth_slack(corners: &[DVec3; 3]) -> f64 {
+    64.0 * f64::EPSILON * corners.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max)
+}
+
 impl Flat {
+    /// The record's place in a cell, least deep first and on a tie the lower record `id` (its
+    /// own) first, as one number whose low half is the id.
+    fn depth_order(&self, id: u32) -> u64 {
+        // f32's total order (as `total_cmp`), on unsigned bits.
+        let bits = self.min_depth.to_bits() as i32;
+        let ordered = (bits ^ (((bits >> 31) as u32) >> 1) as i32) as u32 ^ (1 << 31);
+        (u64::from(ordered) << 32) | u64::from(id)
+    }
+
+    /// Above the greatest depth a query works out on the facet, in f32 rounded up.
+    fn max_depth(&self, frame: Frame) -> f32 {
+        let points = self.facet.corners();
+        let deepest = points.iter().map(|p| frame.depth(*p)).fold(f64::NEG_INFINITY, f64::max);
+        at_or_above(deepest + depth_slack(&points))
+    }
+
     fn new(t: &Triangle, triangle: u32, frame: Frame) -> Self {
         let points = t.corners();
         let plane = points.map(|p| frame.to_plane(p));
         let (lo, hi) = plane_box(&plane);
         let area = orient2d(coord(plane[0]), coord(plane[1]), coord(plane[2]));
         let min_depth = points.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
-        // A hit's depth is worked out in f64 from weighted corners, so it may come out a few
-        // roundings below the least corner's: the bound sits below those too, or a query could
-        // stop before a facet that ties with its hit (and the tie would not go to the lower number).
-        let size = points.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max);
-        let min_depth = min_depth - 64.0 * f64::EPSILON * size;
+        let min_depth = min_depth - depth_slack(&points);
         Flat {
             facet: *t,
             lo: Vec2::new(at_or_below(lo.x), at_or_below(lo.y)),
             hi: Vec2::new(at_or_above(hi.x), at_or_above(hi.y)),
             min_depth: at_or_below(min_depth),
             triangle,
-            winding: if area == 0.0 { 0.0 } else { area.signum() as f32 },
+            winding: if area == 0.0 { 0 } else { area.signum() as i8 },
+            front: false,
         }
     }
 }
@@ -763,7 +822,7 @@ mod tests {
             let each: Vec<(f64, u32)> = index
                 .flat
                 .iter()
-                .filter_map(|f| point_on(f, q, StraightDown).map(|p| (index.frame.depth(p), f.triangle)))
+                .filter_map(|f| point_on(f, q, StraightDown).map(|m| (index.frame.depth(m.point), f.triangle)))
                 .collect();
             let expected = each.iter().copied().min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))).unwrap();
             ties += usize::from(each.len() == 2 && each[0].0 == each[1].0);
@@ -807,6 +866,38 @@ mod tests {
             let all = mesh.triangles.iter().map(|t| t.closest_point(p).distance(p)).fold(f64::INFINITY, f64::min);
             let expected = (all <= r).then_some(all);
             prop_assert_eq!(index.distance_within(p, r), expected);
+        }
+
+        /// Stopping at a hit inside a facet in front finds what searching every facet finds: on a
+        /// bumpy grid crossed by a tilted sliver, under a roof over part of it and beside a fold,
+        /// from straight down and from aslant, at points anywhere and on the grid's edges.
+        #[test]
+        fn the_first_hit_is_the_least_deep_of_all(
+            x in -0.5f64..6.5, y in -0.5f64..6.5, on_edges in proptest::bool::ANY, dx in -0.3f64..0.3, dy in -0.3f64..0.3
+        ) {
+            let mut mesh = grid(6, |x, y| (x * 1.3).sin() + (y * 0.7).cos());
+            mesh.triangles.extend([
+                [[0.5, 2.3, -2.0], [5.5, 3.9, 3.0], [5.5, 4.1, 3.0]],
+                [[1.0, 1.0, 4.0], [3.0, 1.0, 4.5], [1.0, 3.0, 4.0]],
+                [[4.0, 0.0, 2.5], [5.0, 1.0, 2.5], [4.0, 1.0, 2.6]],
+                [[4.0, 0.0, 2.5], [5.0, 1.0, 2.5], [4.8, 0.5, 2.4]],
+            ].map(|t| Triangle(t.map(Vec3::from))));
+            let straight = dx.abs() < 0.1 && dy.abs() < 0.1;
+            let frame = if straight { down() } else { Frame::new(DVec3::new(dx, dy, -1.0)).unwrap() };
+            let index = PlanarIndex::build(&mesh, frame);
+            let fronts = index.flat.iter().filter(|r| r.front).count();
+            prop_assert!(fronts > 10 && fronts < mesh.triangles.len() - 20, "{fronts}");
+            let (x, y) = if on_edges { (x.round() + (y * 4.0).round() / 4.0 % 1.0, y.round()) } else { (x, y) };
+            let q = frame.to_plane(DVec3::new(x, y, 0.0));
+            let every = |plane: &dyn Fn(&Flat) -> Option<Met>| {
+                index.flat.iter().filter_map(|f| plane(f).map(|m| (frame.depth(m.point), f.triangle, m.point))).min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+            };
+            let expected = match index.straight_down() {
+                true => every(&|f| point_on(f, q, StraightDown)),
+                false => every(&|f| point_on(f, q, frame)),
+            };
+            let found = index.first_hit(q);
+            prop_assert_eq!(found.map(|h| (h.triangle, h.point)), expected.map(|(_, t, p)| (t, p)));
         }
 
         /// On a bumpy grid, a hit always lies on the triangle it names, at the plane point asked,
