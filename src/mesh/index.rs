@@ -457,8 +457,12 @@ impl Grid {
     /// The grid over the projected box `lo..hi` of `triangles` triangles, with none filed yet.
     fn frame(lo: DVec2, hi: DVec2, triangles: usize) -> Self {
         let extent = (hi - lo).max(DVec2::splat(1e-9));
-        // About one triangle per cell: each point query then tests a handful of triangles.
-        let cell = (extent.x * extent.y / triangles.max(1) as f64).sqrt().max(extent.max_element() / 8192.0);
+        // About two triangles per cell. A query stops at its hit inside a facet in front, so a
+        // longer list costs it little, while each triangle is filed in fewer cells: at one a
+        // cell, on the 1M-triangle saddle, 9 cells a triangle and the build 0.244 s/M on one
+        // core, rays 53.4 ns a point; at two, 5.8 cells, 0.207 s/M, 56.8 ns (the whole
+        // projection 63.3 → 64.2 ns; at 100k and 4M triangles, the same within the noise).
+        let cell = (2.0 * extent.x * extent.y / triangles.max(1) as f64).sqrt().max(extent.max_element() / 8192.0);
         let tiles = |length: f64| ((length / cell).ceil() as usize).clamp(1, 8192).div_ceil(TILE) * TILE;
         let (nx, ny) = (tiles(extent.x), tiles(extent.y));
         Grid {
