@@ -891,6 +891,7 @@ mod tests {
             let index = PlanarIndex::build(&mesh, frame);
             let fronts = index.flat.iter().filter(|r| r.front).count();
             prop_assert!(fronts > 10 && fronts < mesh.triangles.len() - 20, "{fronts}");
+            // On edges: on a grid line y = j, at a quarter step along it (corners among them).
             let (x, y) = if on_edges { (x.round() + (y * 4.0).round() / 4.0 % 1.0, y.round()) } else { (x, y) };
             let q = frame.to_plane(DVec3::new(x, y, 0.0));
             let every = |plane: &dyn Fn(&Flat) -> Option<Met>| {

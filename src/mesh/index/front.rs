@@ -14,6 +14,9 @@ use glam::DVec2;
 use robust::orient2d;
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 
+/// The most records of a front group whose pairs are screened.
+const MOST: usize = 32;
+
 /// What screening needs of a record besides the record itself, worked out once for each.
 #[derive(Clone, Copy)]
 pub(super) struct Reach {
@@ -60,8 +63,14 @@ impl Screen {
                 deepest = deepest.max(reach[id as usize].max_depth);
             }
         }
-        for &id in &ids[group..] {
+        // The pairs of a group grow as its square: a bigger one (a fan of thin facets around one
+        // corner, say) is left to the whole search.
+        let behind = if group > MOST { 0 } else { group };
+        for &id in &ids[behind..] {
             in_front[id as usize].store(false, Relaxed);
+        }
+        if behind == 0 {
+            return;
         }
         // A pair's overlap starts here when one of them starts in this column and one in this
         // row: records starting in both pair with every other, those starting in the column
@@ -170,6 +179,29 @@ mod tests {
         // small: not proven.
         let reaching = [[0.0, 0.0, 9.0], [2.0, 0.0, 9.0], [0.0, 2.0, 3.0]];
         assert_eq!(in_front(&[reaching, x, y]), [false, false, false]);
+    }
+
+    /// A front group too big to screen is left to the whole search: a fan of thin facets around
+    /// one corner, above a sheet whose facets elsewhere stay in front.
+    #[test]
+    fn a_crowded_cell_is_left_to_the_whole_search() {
+        let mut facets = Vec::new();
+        for i in 0..20 {
+            for j in 0..20 {
+                let at = |x: usize, y: usize| [x as f32, y as f32, 0.0];
+                facets.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                facets.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        let sheet = facets.len();
+        let around = |k: usize| {
+            let a = k as f32 * std::f32::consts::TAU / 40.0;
+            [5.5 + 0.01 * a.cos(), 5.5 + 0.01 * a.sin(), 1.0]
+        };
+        facets.extend((0..40).map(|k| [[5.5, 5.5, 1.0], around(k), around(k + 1)]));
+        let front = in_front(&facets);
+        assert!(front[sheet..].iter().all(|f| !f));
+        assert!(front[..sheet].iter().filter(|f| **f).count() > sheet - 10);
     }
 
     /// Every overlapping pair is screened, in the one cell where the overlap of their boxes
