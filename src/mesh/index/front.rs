@@ -146,6 +146,20 @@ mod tests {
         front.into_iter().map(|(_, f)| f).collect()
     }
 
+    /// A 20 × 20 mm sheet of unit squares, each split along its diagonal, at height `z(x)`: enough
+    /// facets for the index to hold many cells.
+    fn sheet(z: impl Fn(f32) -> f32) -> Vec<[[f32; 3]; 3]> {
+        let at = |x: usize, y: usize| [x as f32, y as f32, z(x as f32)];
+        let mut facets = Vec::new();
+        for i in 0..20 {
+            for j in 0..20 {
+                facets.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                facets.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        facets
+    }
+
     #[test]
     fn a_sloping_pair_meeting_along_an_edge_is_in_front_of_a_floor() {
         let (a, b, c, d) = ([0.0, 0.0, 5.0], [1.0, 0.0, 6.0], [1.0, 1.0, 7.0], [0.0, 1.0, 6.0]);
@@ -185,14 +199,7 @@ mod tests {
     /// one corner, above a sheet whose facets elsewhere stay in front.
     #[test]
     fn a_crowded_cell_is_left_to_the_whole_search() {
-        let mut facets = Vec::new();
-        for i in 0..20 {
-            for j in 0..20 {
-                let at = |x: usize, y: usize| [x as f32, y as f32, 0.0];
-                facets.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                facets.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-            }
-        }
+        let mut facets = sheet(|_| 0.0);
         let sheet = facets.len();
         let around = |k: usize| {
             let a = k as f32 * std::f32::consts::TAU / 40.0;
@@ -210,14 +217,7 @@ mod tests {
     /// one, are seen by each other where neither starts in both directions.
     #[test]
     fn a_pair_is_screened_wherever_their_boxes_meet() {
-        let mut facets = Vec::new();
-        for i in 0..20 {
-            for j in 0..20 {
-                let at = |x: usize, y: usize| [x as f32, y as f32, 0.1 * x as f32];
-                facets.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                facets.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-            }
-        }
+        let mut facets = sheet(|x| 0.1 * x);
         let sheet = in_front(&facets);
         assert!(sheet.iter().all(|f| *f));
         // Tilted through the sheet.
