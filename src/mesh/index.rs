@@ -211,10 +211,10 @@ impl PlanarIndex {
         order
             .par_iter()
             .map(|&t| {
-                let record = Flat::new(&triangles[t as usize], t, frame);
+                let (record, max_depth) = Flat::new(&triangles[t as usize], t, frame);
                 let (x, y) = grid.span(record.lo.as_dvec2(), record.hi.as_dvec2());
                 let start = [*x.start(), *y.start()].map(|c| c as u16);
-                (record, front::Reach { max_depth: record.max_depth(frame), start })
+                (record, front::Reach { max_depth, start })
             })
             .unzip_into_vecs(&mut flat, &mut reach);
         drop(order);
@@ -660,21 +660,18 @@ impl Flat {
         (u64::from(ordered) << 32) | u64::from(id)
     }
 
-    /// Above the greatest depth a query works out on the facet, in f32 rounded up.
-    fn max_depth(&self, frame: Frame) -> f32 {
-        let points = self.facet.corners();
-        let deepest = points.iter().map(|p| frame.depth(*p)).fold(f64::NEG_INFINITY, f64::max);
-        at_or_above(deepest + depth_slack(&points))
-    }
-
-    fn new(t: &Triangle, triangle: u32, frame: Frame) -> Self {
+    /// The record, and above the greatest depth a query works out on its facet (in f32 rounded
+    /// up), which the screening for [`front`] needs but a query does not.
+    fn new(t: &Triangle, triangle: u32, frame: Frame) -> (Self, f32) {
         let points = t.corners();
         let plane = points.map(|p| frame.to_plane(p));
         let (lo, hi) = plane_box(&plane);
         let area = orient2d(coord(plane[0]), coord(plane[1]), coord(plane[2]));
-        let min_depth = points.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
-        let min_depth = min_depth - depth_slack(&points);
-        Flat {
+        let depths = points.map(|p| frame.depth(p));
+        let slack = depth_slack(&points);
+        let min_depth = depths.iter().copied().fold(f64::INFINITY, f64::min) - slack;
+        let max_depth = depths.iter().copied().fold(f64::NEG_INFINITY, f64::max) + slack;
+        let record = Flat {
             facet: *t,
             lo: Vec2::new(at_or_below(lo.x), at_or_below(lo.y)),
             hi: Vec2::new(at_or_above(hi.x), at_or_above(hi.y)),
@@ -682,7 +679,8 @@ impl Flat {
             triangle,
             winding: if area == 0.0 { 0 } else { area.signum() as i8 },
             front: false,
-        }
+        };
+        (record, at_or_above(max_depth))
     }
 }
 
