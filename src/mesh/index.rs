@@ -15,7 +15,7 @@ mod front;
 use super::{Frame, Mesh, Triangle};
 use crate::bucket_sort::bucket_sort;
 use crate::prefetch::prefetch;
-use glam::{DVec2, DVec3, Vec2};
+use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 use robust::{Coord, orient2d};
 use std::mem::MaybeUninit;
@@ -53,11 +53,13 @@ pub struct PlanarIndex {
 #[repr(C, align(64))]
 struct Flat {
     /// The facet's corners as the STL stores them: projected at query time by the same pure
-    /// function as everywhere else, so shared vertices still land on the same plane point.
+    /// function as everywhere else, so shared vertices still land on the same plane point. Their
+    /// box there is worked out from them too, rather than kept: it took the room of the normal.
     facet: Triangle,
-    /// The box of the projected corners, rounded outward to f32: most candidates fail it.
-    lo: Vec2,
-    hi: Vec2,
+    /// The unit normal, turned to face the incoming ray: worked out in f64 at the build and kept
+    /// in f32 (a direction, within 6e-8 of it), for working it out at every hit was a tenth of a
+    /// ray's time (1M triangles, one core: 56.5 → 51.4 ns a ray).
+    normal: Vec3,
     /// Below the least depth of any point of it a query works out (its corners' least, less their
     /// rounding), in f32 rounded down: a cell's records are sorted by it, so a query stops at the
     /// first one that lies wholly behind a hit already found.
@@ -169,12 +171,13 @@ struct Met {
 /// `q`.
 fn point_on(flat: &Flat, q: DVec2, plane: impl ToPlane) -> Option<Met> {
     let s = f64::from(flat.winding);
-    // The box first: most candidates fail it, for a few comparisons.
-    if s == 0.0 || q.cmplt(flat.lo.as_dvec2()).any() || q.cmpgt(flat.hi.as_dvec2()).any() {
-        return None;
-    }
     let corners = flat.facet.corners();
     let [a, b, c] = corners.map(|p| plane.to_plane(p));
+    // The box first: most candidates fail it, for a few comparisons.
+    let (lo, hi) = plane_box(&[a, b, c]);
+    if s == 0.0 || q.cmplt(lo).any() || q.cmpgt(hi).any() {
+        return None;
+    }
     let wa = s * orient2d(coord(b), coord(c), coord(q));
     if wa < 0.0 {
         return None;
@@ -212,9 +215,11 @@ impl PlanarIndex {
             .par_iter()
             .map(|&t| {
                 let (record, max_depth) = Flat::new(&triangles[t as usize], t, frame);
-                let (x, y) = grid.span(record.lo.as_dvec2(), record.hi.as_dvec2());
+                let (lo, hi) = record.plane_box(frame);
+                let (x, y) = grid.span(lo, hi);
                 let start = [*x.start(), *y.start()].map(|c| c as u16);
-                (record, front::Reach { max_depth, start })
+                let end = [*x.end(), *y.end()].map(|c| c as u16);
+                (record, front::Reach { max_depth, start, end })
             })
             .unzip_into_vecs(&mut flat, &mut reach);
         drop(order);
@@ -261,11 +266,7 @@ impl PlanarIndex {
     }
 
     fn hit(&self, flat: &Flat, point: DVec3) -> Hit {
-        let mut normal = flat.facet.area_vector().normalize();
-        if normal.dot(self.frame.dir) > 0.0 {
-            normal = -normal;
-        }
-        Hit { point, normal, triangle: flat.triangle }
+        Hit { point, normal: flat.normal.as_dvec3(), triangle: flat.triangle }
     }
 
     /// Appends each point's first hit to `hits`, or [`Hit::UNSET`] where its ray misses, and
@@ -435,7 +436,8 @@ impl PlanarIndex {
                 let flat = &self.flat[id as usize];
                 // A facet is no nearer than its box in the plane, a projection only shortening
                 // distances: most candidates, and the ones met again in the next cell, end there.
-                let gap = (flat.lo.as_dvec2() - q).max(q - flat.hi.as_dvec2()).max(DVec2::ZERO).length();
+                let (lo, hi) = flat.plane_box(self.frame);
+                let gap = (lo - q).max(q - hi).max(DVec2::ZERO).length();
                 if gap - GAP_SLACK > nearest.map_or(radius, |n| n.min(radius)) {
                     continue;
                 }
@@ -484,12 +486,7 @@ impl Grid {
         let cells = self.nx * self.ny;
         let grid = &*self;
         let (counts, mut ids) = bucket_sort(cells, flat.len(), |id| {
-            // Read in order, but waited on line by line unless asked ahead (4M triangles, one
-            // core: the build 1.2 → 1.0 s).
-            if let Some(ahead) = flat.get(id + 8) {
-                prefetch(ahead);
-            }
-            let (x, y) = grid.span(flat[id].lo.as_dvec2(), flat[id].hi.as_dvec2());
+            let [x, y] = [0, 1].map(|axis| usize::from(reach[id].start[axis])..=usize::from(reach[id].end[axis]));
             y.flat_map(move |cy| x.clone().map(move |cx| grid.index(cx, cy)))
         });
         // Cells sort on both cores, a group of cells at a time (a slice for each cell would take
@@ -660,21 +657,25 @@ impl Flat {
         (u64::from(ordered) << 32) | u64::from(id)
     }
 
+    /// The box of the facet's corners as seen along the rays, as a query works them out.
+    fn plane_box(&self, plane: impl ToPlane) -> (DVec2, DVec2) {
+        plane_box(&self.facet.corners().map(|p| plane.to_plane(p)))
+    }
+
     /// The record, and above the greatest depth a query works out on its facet (in f32 rounded
     /// up), which the screening for [`front`] needs but a query does not.
     fn new(t: &Triangle, triangle: u32, frame: Frame) -> (Self, f32) {
         let points = t.corners();
         let plane = points.map(|p| frame.to_plane(p));
-        let (lo, hi) = plane_box(&plane);
         let area = orient2d(coord(plane[0]), coord(plane[1]), coord(plane[2]));
+        let normal = t.area_vector().normalize();
         let depths = points.map(|p| frame.depth(p));
         let slack = depth_slack(&points);
         let min_depth = depths.iter().copied().fold(f64::INFINITY, f64::min) - slack;
         let max_depth = depths.iter().copied().fold(f64::NEG_INFINITY, f64::max) + slack;
         let record = Flat {
             facet: *t,
-            lo: Vec2::new(at_or_below(lo.x), at_or_below(lo.y)),
-            hi: Vec2::new(at_or_above(hi.x), at_or_above(hi.y)),
+            normal: if normal.dot(frame.dir) > 0.0 { -normal } else { normal }.as_vec3(),
             min_depth: at_or_below(min_depth),
             triangle,
             winding: if area == 0.0 { 0 } else { area.signum() as i8 },
@@ -767,7 +768,8 @@ mod tests {
                 let q = DVec2::new(i as f64 * 0.5, j as f64 * 0.5);
                 let hit = index.first_hit(q).unwrap_or_else(|| panic!("{q} slipped through"));
                 assert_eq!(hit.point.z, 0.25 * q.x + 0.5 * q.y, "at {q}");
-                assert!((hit.normal.z - (1.0 / (1.0 + 0.0625 + 0.25f64).sqrt())).abs() < 1e-12);
+                // The normal is kept in f32: within half its last place of the f64 one.
+                assert!((hit.normal.z - (1.0 / (1.0 + 0.0625 + 0.25f64).sqrt())).abs() < 6e-8);
             }
         }
         assert_eq!(index.first_hit(DVec2::new(8.0 + 1e-12, 3.0)), None);

@@ -9,7 +9,7 @@
 //! the query stops there. A point on an edge goes on as before, so ties still go to the lower
 //! triangle.
 
-use super::{Flat, ToPlane};
+use super::{Flat, ToPlane, plane_box};
 use glam::DVec2;
 use robust::orient2d;
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
@@ -17,13 +17,16 @@ use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 /// The most records of a front group whose pairs are screened.
 const MOST: usize = 32;
 
-/// What screening needs of a record besides the record itself, worked out once for each.
+/// What the build needs of a record besides the record itself, worked out once for each: for
+/// filing it, and for screening.
 #[derive(Clone, Copy)]
 pub(super) struct Reach {
     /// Above the greatest depth a query works out on the facet, in f32 rounded up.
     pub max_depth: f32,
-    /// The column and row of the first cell the record is filed in (there are at most 8192).
+    /// The column and row of the first and the last cell the record is filed in (there are at
+    /// most 8192 a side).
     pub start: [u16; 2],
+    pub end: [u16; 2],
 }
 
 /// Screens cells one after another, keeping its work lists from cell to cell.
@@ -32,6 +35,16 @@ pub(super) struct Screen {
     both: Vec<usize>,
     column: Vec<usize>,
     row: Vec<usize>,
+    seen: Vec<Seen>,
+}
+
+/// A group's record as seen along the rays, projected once for all its pairs.
+#[derive(Clone, Copy)]
+struct Seen {
+    corners: [DVec2; 3],
+    lo: DVec2,
+    hi: DVec2,
+    winding: i8,
 }
 
 impl Screen {
@@ -75,7 +88,7 @@ impl Screen {
         // A pair's overlap starts here when one of them starts in this column and one in this
         // row: records starting in both pair with every other, those starting in the column
         // alone with those starting in the row alone, and no other pair is this cell's.
-        let Self { both, column, row } = self;
+        let Self { both, column, row, seen } = self;
         both.clear();
         column.clear();
         row.clear();
@@ -92,10 +105,20 @@ impl Screen {
                 _ => {}
             }
         }
+        if both.is_empty() && (column.is_empty() || row.is_empty()) {
+            return;
+        }
+        seen.clear();
+        seen.extend(ids.iter().map(|&id| {
+            let record = &flat[id as usize];
+            let corners = record.facet.corners().map(|p| plane.to_plane(p));
+            let (lo, hi) = plane_box(&corners);
+            Seen { corners, lo, hi, winding: record.winding }
+        }));
         let pair = |i: usize, j: usize| {
-            let (a, b) = (&flat[ids[i] as usize], &flat[ids[j] as usize]);
+            let (a, b) = (&seen[i], &seen[j]);
             let overlap = a.lo.x < b.hi.x && b.lo.x < a.hi.x && a.lo.y < b.hi.y && b.lo.y < a.hi.y;
-            if overlap && a.winding != 0 && b.winding != 0 && !apart(a, b, plane) {
+            if overlap && a.winding != 0 && b.winding != 0 && !apart(a, b) {
                 in_front[ids[i] as usize].store(false, Relaxed);
                 in_front[ids[j] as usize].store(false, Relaxed);
             }
@@ -116,9 +139,8 @@ impl Screen {
 /// Whether two facets seen along the rays share no interior point: an edge of either whose line
 /// has the other wholly on its far side, in exact arithmetic (two convex polygons whose
 /// interiors are disjoint always have such an edge).
-fn apart(a: &Flat, b: &Flat, plane: impl ToPlane) -> bool {
-    let (pa, pb) = (a.facet.corners().map(|p| plane.to_plane(p)), b.facet.corners().map(|p| plane.to_plane(p)));
-    beyond_an_edge(&pa, a.winding, &pb) || beyond_an_edge(&pb, b.winding, &pa)
+fn apart(a: &Seen, b: &Seen) -> bool {
+    beyond_an_edge(&a.corners, a.winding, &b.corners) || beyond_an_edge(&b.corners, b.winding, &a.corners)
 }
 
 /// Whether some edge of the facet with `corners` (wound `winding`) has all of `other` on the
