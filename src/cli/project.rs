@@ -72,7 +72,7 @@ fn csv_rows(path: usize, hits: &[Hit]) -> String {
     let path = number.format(path);
     for hit in hits {
         csv.push_str(path);
-        for value in [hit.point.to_array(), hit.normal.to_array()].as_flattened() {
+        for value in [hit.point.to_array(), hit.normal.as_dvec3().to_array()].as_flattened() {
             csv.push(',');
             push_fixed(&mut csv, *value, 6);
         }

@@ -29,7 +29,9 @@ pub struct Hit {
     pub point: DVec3,
     /// The face's unit normal, turned to face the incoming ray (so it points out of a top surface
     /// whatever the STL's winding). Not interpolated: a facet mesh has no other true normal.
-    pub normal: DVec3,
+    /// Worked out in f64 and kept in f32, within 6e-8 of it: a direction, not a coordinate, and a
+    /// hit of 40 bytes rather than 56 is less memory to fill (a million hits: 16 MB).
+    pub normal: Vec3,
     /// The triangle's index in [`Mesh::triangles`].
     pub triangle: u32,
 }
@@ -37,7 +39,7 @@ pub struct Hit {
 impl Hit {
     /// What [`PlanarIndex::cast_onto`] puts in a missed point's slot: no hit at all (no point,
     /// no triangle).
-    pub const UNSET: Hit = Hit { point: DVec3::NAN, normal: DVec3::NAN, triangle: u32::MAX };
+    pub const UNSET: Hit = Hit { point: DVec3::NAN, normal: Vec3::NAN, triangle: u32::MAX };
 }
 
 pub struct PlanarIndex {
@@ -266,13 +268,13 @@ impl PlanarIndex {
     }
 
     fn hit(&self, flat: &Flat, point: DVec3) -> Hit {
-        Hit { point, normal: flat.normal.as_dvec3(), triangle: flat.triangle }
+        Hit { point, normal: flat.normal, triangle: flat.triangle }
     }
 
     /// Appends each point's first hit to `hits`, or [`Hit::UNSET`] where its ray misses, and
     /// returns the offsets (among `points`) of those that missed. Chunks of the points are cast
     /// on every core, each in order. Written straight into `hits`' spare room, never filled
-    /// first: filling 56 bytes a point only for the cast to write over them was 5 ns of a point
+    /// first: filling each (then 56 bytes) only for the cast to write over it was 5 ns of a point
     /// (1M triangles, one core: 77 → 72 ns).
     pub fn cast_onto(&self, points: &[DVec2], hits: &mut Vec<Hit>) -> Vec<usize> {
         self.cast_into_spare(points, hits, |points, slots| self.first_hits(points, slots))
@@ -769,7 +771,7 @@ mod tests {
                 let hit = index.first_hit(q).unwrap_or_else(|| panic!("{q} slipped through"));
                 assert_eq!(hit.point.z, 0.25 * q.x + 0.5 * q.y, "at {q}");
                 // The normal is kept in f32: within half its last place of the f64 one.
-                assert!((hit.normal.z - (1.0 / (1.0 + 0.0625 + 0.25f64).sqrt())).abs() < 6e-8);
+                assert!((f64::from(hit.normal.z) - (1.0 / (1.0 + 0.0625 + 0.25f64).sqrt())).abs() < 6e-8);
             }
         }
         assert_eq!(index.first_hit(DVec2::new(8.0 + 1e-12, 3.0)), None);

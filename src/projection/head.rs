@@ -224,7 +224,7 @@ fn samples(
 
 /// The surface's slope at a hit, in degrees from level (level being across the rays).
 pub fn slope_deg(hit: &Hit, frame: &Frame) -> f64 {
-    hit.normal.dot(-frame.dir).clamp(-1.0, 1.0).acos().to_degrees()
+    hit.normal.as_dvec3().dot(-frame.dir).clamp(-1.0, 1.0).acos().to_degrees()
 }
 
 #[cfg(test)]
@@ -279,7 +279,7 @@ mod tests {
         triangles.extend(quad(0.99, 11.98, 1.01, 12.0, 8.0));
         let mesh = Mesh { triangles, degenerate_dropped: 0 };
         let index = PlanarIndex::build(&mesh, frame);
-        let hit = |x: f64| Hit { point: DVec3::new(x, 0.0, 0.0), normal: DVec3::Z, triangle: 0 };
+        let hit = |x: f64| Hit { point: DVec3::new(x, 0.0, 0.0), normal: glam::Vec3::Z, triangle: 0 };
         let runs = vec![vec![hit(0.0), hit(2.0)]];
         let head = Head::default();
         for run in &runs[0] {

@@ -79,14 +79,14 @@ pub fn stack_layers(
     let stand_off = |hit: &Hit, k: usize| -> DVec3 {
         match stacking {
             Stacking::Direction => hit.point + lift(k),
-            Stacking::Normal(_) => hit.point + hit.normal * ((k + 1) as f64 * layer_height) + offset,
+            Stacking::Normal(_) => hit.point + hit.normal.as_dvec3() * ((k + 1) as f64 * layer_height) + offset,
         }
     };
     // Whether a normal offset stays at least its own distance from every part of the surface.
     let clear = |hit: &Hit, k: usize| -> bool {
         let Stacking::Normal(index) = stacking else { return true };
         let distance = (k + 1) as f64 * layer_height;
-        let p = hit.point + hit.normal * distance;
+        let p = hit.point + hit.normal.as_dvec3() * distance;
         index.distance_within(p, distance).is_none_or(|d| d >= distance - 0.01)
     };
     // (source, steps) of the previous layer, as ordered and as given.

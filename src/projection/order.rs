@@ -137,7 +137,7 @@ mod tests {
     use super::*;
 
     fn run(points: &[[f64; 2]]) -> Vec<Hit> {
-        points.iter().map(|p| Hit { point: DVec3::new(p[0], p[1], 0.0), normal: DVec3::Z, triangle: 0 }).collect()
+        points.iter().map(|p| Hit { point: DVec3::new(p[0], p[1], 0.0), normal: glam::Vec3::Z, triangle: 0 }).collect()
     }
 
     #[test]
