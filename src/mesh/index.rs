@@ -216,12 +216,11 @@ impl PlanarIndex {
         order
             .par_iter()
             .map(|&t| {
-                let (record, max_depth) = Flat::new(&triangles[t as usize], t, frame);
-                let (lo, hi) = record.plane_box(frame);
-                let (x, y) = grid.span(lo, hi);
+                let (record, extent) = Flat::new(&triangles[t as usize], t, frame);
+                let (x, y) = grid.span(extent.lo, extent.hi);
                 let start = [*x.start(), *y.start()].map(|c| c as u16);
                 let end = [*x.end(), *y.end()].map(|c| c as u16);
-                (record, front::Reach { max_depth, start, end })
+                (record, front::Reach { max_depth: extent.max_depth, start, end })
             })
             .unzip_into_vecs(&mut flat, &mut reach);
         drop(order);
@@ -438,7 +437,7 @@ impl PlanarIndex {
                 let flat = &self.flat[id as usize];
                 // A facet is no nearer than its box in the plane, a projection only shortening
                 // distances: most candidates, and the ones met again in the next cell, end there.
-                let (lo, hi) = flat.plane_box(self.frame);
+                let (lo, hi) = plane_box(&flat.facet.corners().map(|p| self.frame.to_plane(p)));
                 let gap = (lo - q).max(q - hi).max(DVec2::ZERO).length();
                 if gap - GAP_SLACK > nearest.map_or(radius, |n| n.min(radius)) {
                     continue;
@@ -649,6 +648,16 @@ fn depth_slack(corners: &[DVec3; 3]) -> f64 {
     64.0 * f64::EPSILON * corners.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max)
 }
 
+/// What the build needs of a record and a query does not, worked out with it.
+struct Extent {
+    /// The box of its corners as seen along the rays, for filing it.
+    lo: DVec2,
+    hi: DVec2,
+    /// Above the greatest depth a query works out on its facet (in f32 rounded up), for the
+    /// screening of [`front`].
+    max_depth: f32,
+}
+
 impl Flat {
     /// The record's place in a cell, least deep first and on a tie the lower record `id` (its
     /// own) first, as one number whose low half is the id.
@@ -659,16 +668,11 @@ impl Flat {
         (u64::from(ordered) << 32) | u64::from(id)
     }
 
-    /// The box of the facet's corners as seen along the rays, as a query works them out.
-    fn plane_box(&self, plane: impl ToPlane) -> (DVec2, DVec2) {
-        plane_box(&self.facet.corners().map(|p| plane.to_plane(p)))
-    }
-
-    /// The record, and above the greatest depth a query works out on its facet (in f32 rounded
-    /// up), which the screening for [`front`] needs but a query does not.
-    fn new(t: &Triangle, triangle: u32, frame: Frame) -> (Self, f32) {
+    /// The record, and what the build needs of it besides.
+    fn new(t: &Triangle, triangle: u32, frame: Frame) -> (Self, Extent) {
         let points = t.corners();
         let plane = points.map(|p| frame.to_plane(p));
+        let (lo, hi) = plane_box(&plane);
         let area = orient2d(coord(plane[0]), coord(plane[1]), coord(plane[2]));
         let normal = t.area_vector().normalize();
         let depths = points.map(|p| frame.depth(p));
@@ -683,7 +687,7 @@ impl Flat {
             winding: if area == 0.0 { 0 } else { area.signum() as i8 },
             front: false,
         };
-        (record, at_or_above(max_depth))
+        (record, Extent { lo, hi, max_depth: at_or_above(max_depth) })
     }
 }
 
