@@ -1043,6 +1043,32 @@ mod tests {
         assert!(sizes[sizes.len() - 2] <= least + longest_layer, "{sizes:?}");
     }
 
+    /// A big relative-E file whose layers each set E afresh, as PrusaSlicer's profiles for Prusa
+    /// printers make them, is read in pieces, every one joined on, as one pass reads it.
+    #[test]
+    fn a_relative_e_file_that_sets_e_in_each_layer_is_read_in_pieces() {
+        let text = std::fs::read_to_string(format!(
+            "{}/tests/fixtures/saddle_prusa_relative.gcode",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap();
+        // Its layers repeated to 12 MB, as `repeated` does a Cura slice's.
+        let first = text.find("\n;LAYER_CHANGE\n").unwrap() + 1;
+        let end = text.rfind("M107\n;TYPE:Custom").unwrap();
+        let mut file = text[..first].to_string();
+        while file.len() < 12 << 20 {
+            file.push_str(&text[first..end]);
+        }
+        file.push_str(&text[end..]);
+        let seams = pieces::seams(file.as_bytes());
+        if seams.is_empty() {
+            return; // one core: one pass
+        }
+        let (in_pieces, joined) = read_as(file.as_bytes(), true, &seams).unwrap();
+        assert_eq!(joined, seams.len(), "every piece joined on");
+        assert!(in_pieces == read_as(file.as_bytes(), true, &[]).unwrap().0);
+    }
+
     /// A big file whose header sets relative E is read in one pass after its header, not in
     /// pieces that could not join: the stretches handed on are the header, then the layers from
     /// seam to seam, each handed on as soon as one pass has read it.

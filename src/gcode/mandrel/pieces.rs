@@ -14,7 +14,7 @@
 //! two cores: the whole filter 65.5 → 61.4 ms, in medians of sixty runs, against eight equal
 //! pieces handed out by work-stealing and joined at the end).
 
-use super::{Reader, first_layer_marker, last_layer_marker, scan};
+use super::{MachineState, Reader, first_layer_marker, last_layer_marker, scan};
 use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, PoisonError};
@@ -63,6 +63,26 @@ fn opens_a_layer(file: &[u8], at: usize) -> bool {
         || text
             .strip_prefix(b";LAYER:")
             .is_some_and(|n| std::str::from_utf8(n).is_ok_and(|n| n.trim().parse::<i64>().is_ok()))
+}
+
+/// Whether each of the first few layers from `first` (a layer marker's line) sets E with a `G92`,
+/// as PrusaSlicer's profiles for Prusa printers do before each layer in relative E (Cura's
+/// relative extrusion never does). Then E counts from there in every layer: a piece's guess,
+/// read from a layer before its seam, sums the same Es as one pass does, and the pieces join.
+/// A file that stops doing so later is still read exactly, its pieces read again where a guess
+/// was wrong.
+fn sets_e_in_each_layer(file: &[u8], first: usize) -> bool {
+    const LAYERS: usize = 3;
+    let mut markers = memchr::memmem::find_iter(&file[first..], b"\n;LAYER")
+        .map(|i| first + i + 1)
+        .filter(|&at| opens_a_layer(file, at));
+    let mut at = first;
+    (0..LAYERS).all(|_| {
+        let Some(next) = markers.next() else { return false };
+        let sets = memchr::memmem::find(&file[at..next], b"\nG92 E").is_some();
+        at = next;
+        sets
+    })
 }
 
 /// What a reader carries from line to line that changes what later lines mean or make.
@@ -129,13 +149,13 @@ impl<'f> Reader<'f> {
             self.read_then_pass(file, start..file.len(), true, pass);
             return 0;
         }
-        // The header first: a file that starts its layers in relative E (PrusaSlicer's default)
-        // sums E over every line, so no piece of it would join, and reading them would only come
-        // before reading them all again (100 MB: 0.158 s against one pass's 0.143). It is read in
-        // one pass, each stretch up to a seam handed on to another core as soon as it is read,
-        // so that the filter's writing of it goes on beside the reading.
+        // The header first: a file that starts its layers in relative E sums E over every line,
+        // so unless each layer sets E afresh no piece of it would join, and reading them would
+        // only come before reading them all again (100 MB: 0.158 s against one pass's 0.143).
+        // It is read in one pass, each stretch up to a seam handed on to another core as soon as
+        // it is read, so that the filter's writing of it goes on beside the reading.
         self.read_then_pass(file, start..first, true, pass);
-        if self.state().e_is_relative() {
+        if self.state().e_is_relative() && !sets_e_in_each_layer(file, first) {
             rayon::scope(|scope| {
                 let mut at = first;
                 for end in seams.iter().copied().chain([file.len()]) {
@@ -149,6 +169,13 @@ impl<'f> Reader<'f> {
         }
         let ends: Vec<usize> = seams[1..].iter().copied().chain([last]).collect();
         let full_from = self.full_from;
+        // A guess starts from the machine at power-on, but in the modes the header set: a
+        // relative-E file's guess must add its Es up as one pass does.
+        let modes = self.state.map(|s| MachineState {
+            relative_xyz: s.relative_xyz,
+            relative_e: s.relative_e,
+            ..MachineState::default()
+        });
         // Every core takes the next piece no core has taken, and whichever finishes one joins on
         // all those whose turn has come: most joins are made while the other cores still read.
         let taken = AtomicUsize::new(0);
@@ -158,7 +185,7 @@ impl<'f> Reader<'f> {
             loop {
                 let k = taken.fetch_add(1, Ordering::Relaxed);
                 let Some((&seam, &end)) = seams.get(k).zip(ends.get(k)) else { return };
-                let piece = read_piece(file, full_from, first, seam..end, pass);
+                let piece = read_piece(file, full_from, first, modes, seam..end, pass);
                 let mut joining = joining.lock().unwrap_or_else(PoisonError::into_inner);
                 joining.read[k] = Some(piece);
                 joining.join_ready(file, &seams, &ends);
@@ -248,19 +275,20 @@ impl<'f> Joining<'_, 'f> {
 }
 
 /// The layers in `piece`, read from a guess of the machine at its start: what reading from a
-/// layer marker some way before it (not before `first`, the first layer's) arrives at, and handed
-/// on to `pass`. Returns the guess with the reading.
+/// layer marker some way before it (not before `first`, the first layer's), from `modes`,
+/// arrives at, and handed on to `pass`. Returns the guess with the reading.
 fn read_piece<'f>(
     file: &'f [u8],
     full_from: usize,
     first: usize,
+    modes: Option<MachineState>,
     piece: Range<usize>,
     pass: &(dyn Fn(Range<usize>) + Sync),
 ) -> (Carried, Reader<'f>) {
     let seam = piece.start;
     let limit = seam.saturating_sub(GUESS_BYTES).max(first);
     let from = memchr::memmem::rfind(&file[first..limit], b"\n;LAYER").map_or(first, |i| first + i + 1);
-    let mut guess = Reader::within_layers(full_from, Reader::default().carried());
+    let mut guess = Reader::within_layers(full_from, Carried { state: modes, ..Reader::default().carried() });
     guess.read(file, from..seam, true);
     guess.settle();
     let mut later = Reader::within_layers(full_from, guess.carried());
