@@ -250,18 +250,27 @@ impl Mandrel {
     }
 }
 
-/// Where the last layer's marker line begins (its newline before), or 0 if there is none. Cura's
-/// marker is found near the end; PrusaSlicer's is looked for only after it.
+/// Where the last layer's marker line begins (its newline before), or 0 if there is none.
 pub fn last_layer_marker(file: &[u8]) -> usize {
-    let cura = memchr::memmem::rfind(file, b"\n;LAYER:").unwrap_or(0);
-    memchr::memmem::rfind(&file[cura..], b"\n;LAYER_CHANGE").map_or(cura, |i| cura + i)
+    memchr::memmem::rfind_iter(file, LAYER_PREFIX).find(|&at| marks_a_layer(file, at)).unwrap_or(0)
 }
 
 /// Where the first layer's marker line begins (its newline before), if there is one.
 pub fn first_layer_marker(file: &[u8]) -> Option<usize> {
-    let cura = memchr::memmem::find(file, b"\n;LAYER:");
-    let prusa = memchr::memmem::find(&file[..cura.unwrap_or(file.len())], b"\n;LAYER_CHANGE");
-    prusa.or(cura)
+    memchr::memmem::find_iter(file, LAYER_PREFIX).find(|&at| marks_a_layer(file, at))
+}
+
+/// What both slicers' layer markers begin with, after their newline. Looking for it, rather than
+/// for each slicer's marker in turn, finds either near where it is: looking first for Cura's in
+/// a PrusaSlicer file read all of it, each way, for each of the three callers (a 100 MB
+/// PrusaSlicer file: a third of the reading's time).
+const LAYER_PREFIX: &[u8] = b"\n;LAYER";
+
+/// Whether the newline at `at` begins a layer marker: Cura's `;LAYER:` or PrusaSlicer's
+/// `;LAYER_CHANGE`.
+fn marks_a_layer(file: &[u8], at: usize) -> bool {
+    let line = &file[at + 1..];
+    line.starts_with(b";LAYER:") || line.starts_with(b";LAYER_CHANGE")
 }
 
 /// Where a layer ends, and the machine as it stands there: the insertion point, once it is the last.
@@ -857,6 +866,21 @@ mod tests {
             assert_eq!(end, file.len());
         }
         read
+    }
+
+    /// Either slicer's markers, whichever comes first or last; not the header's `;LAYER_COUNT:`,
+    /// PrusaSlicer's `;BEFORE_LAYER_CHANGE`, or a marker at the file's very start, which has no
+    /// newline before it.
+    #[test]
+    fn layer_markers_are_either_slicers() {
+        let cura = b";LAYER:0\n;LAYER_COUNT:3\n;LAYER:0\nG1 X1\n;LAYER:1\nG1 X2\n;BEFORE_LAYER_CHANGE\n";
+        assert_eq!((first_layer_marker(cura), last_layer_marker(cura)), (Some(23), 38));
+        let prusa = b"M83\n;LAYER_CHANGE\n;Z:0.2\n;BEFORE_LAYER_CHANGE\nG92 E0\n;LAYER_CHANGE\n;Z:0.4\nM107\n";
+        assert_eq!((first_layer_marker(prusa), last_layer_marker(prusa)), (Some(3), 52));
+        let both = b"G28\n;LAYER_CHANGE\nG1 X1\n;LAYER:5\nG1 X2\n;LAYER_CHANGE\nG1 X3\n;LAYER:6\nG1 X4\n";
+        assert_eq!((first_layer_marker(both), last_layer_marker(both)), (Some(3), 58));
+        let none = b";LAYER_COUNT:3\nG1 X1\n;BEFORE_LAYER_CHANGE\n";
+        assert_eq!((first_layer_marker(none), last_layer_marker(none)), (None, 0));
     }
 
     #[test]
