@@ -14,7 +14,7 @@
 //! two cores: the whole filter 65.5 → 61.4 ms, in medians of sixty runs, against eight equal
 //! pieces handed out by work-stealing and joined at the end).
 
-use super::{MachineState, Reader, first_layer_marker, last_layer_marker, scan};
+use super::{LAYER_PREFIX, MachineState, Reader, first_layer_marker, last_layer_marker, scan};
 use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, PoisonError};
@@ -45,7 +45,7 @@ pub(super) fn seams(file: &[u8]) -> Vec<usize> {
     loop {
         let from = at + (last.saturating_sub(at) / (2 * threads)).max(LEAST_PIECE_BYTES) - 1;
         let Some(seam) = file.get(from..last).and_then(|rest| {
-            memchr::memmem::find_iter(rest, b"\n;LAYER").map(|i| from + i + 1).find(|at| opens_a_layer(file, *at))
+            memchr::memmem::find_iter(rest, LAYER_PREFIX).map(|i| from + i + 1).find(|at| opens_a_layer(file, *at))
         }) else {
             return seams;
         };
@@ -73,7 +73,7 @@ fn opens_a_layer(file: &[u8], at: usize) -> bool {
 /// was wrong.
 fn sets_e_in_each_layer(file: &[u8], first: usize) -> bool {
     const LAYERS: usize = 3;
-    let mut markers = memchr::memmem::find_iter(&file[first..], b"\n;LAYER")
+    let mut markers = memchr::memmem::find_iter(&file[first..], LAYER_PREFIX)
         .map(|i| first + i + 1)
         .filter(|&at| opens_a_layer(file, at));
     let mut at = first;
@@ -287,7 +287,7 @@ fn read_piece<'f>(
 ) -> (Carried, Reader<'f>) {
     let seam = piece.start;
     let limit = seam.saturating_sub(GUESS_BYTES).max(first);
-    let from = memchr::memmem::rfind(&file[first..limit], b"\n;LAYER").map_or(first, |i| first + i + 1);
+    let from = memchr::memmem::rfind(&file[first..limit], LAYER_PREFIX).map_or(first, |i| first + i + 1);
     let mut guess = Reader::within_layers(full_from, Carried { state: modes, ..Reader::default().carried() });
     guess.read(file, from..seam, true);
     guess.settle();
