@@ -1000,20 +1000,26 @@ mod tests {
         }
     }
 
-    /// A Cura slice's layers repeated to 12 MB, as the bench makes its 100 MB file, and where it
-    /// is cut; `None` on one core, where it is read in one pass.
+    /// A slice's layers repeated to 12 MB, as the bench makes its 100 MB file, and where it is
+    /// cut; `None` on one core, where it is read in one pass.
     fn repeated_and_cut(slice: &str) -> Option<(String, Vec<usize>)> {
         let file = repeated(slice);
         let seams = pieces::seams(file.as_bytes());
         (!seams.is_empty()).then_some((file, seams))
     }
 
-    /// A Cura slice's layers repeated to 12 MB, as the bench makes its 100 MB file.
+    /// A slice's layers repeated to 12 MB, as the bench makes its 100 MB file: a Cura slice's
+    /// renumbered, up to its last layer's `;TIME_ELAPSED:`; a PrusaSlicer slice's up to the fan
+    /// turned off before its end code.
     fn repeated(slice: &str) -> String {
         let text = std::fs::read_to_string(format!("{}/{slice}", env!("CARGO_MANIFEST_DIR"))).unwrap();
-        let first = text.find("\n;LAYER:0\n").unwrap() + 1;
-        let end = text.rfind(";TIME_ELAPSED:").unwrap();
-        let end = end + text[end..].find('\n').unwrap() + 1;
+        let (first, end) = match text.find("\n;LAYER:0\n") {
+            Some(first) => {
+                let end = text.rfind(";TIME_ELAPSED:").unwrap();
+                (first + 1, end + text[end..].find('\n').unwrap() + 1)
+            }
+            None => (text.find("\n;LAYER_CHANGE\n").unwrap() + 1, text.rfind("M107\n;TYPE:Custom").unwrap()),
+        };
         let mut file = text[..first].to_string();
         let mut n = 0;
         while file.len() < 12 << 20 {
@@ -1071,23 +1077,7 @@ mod tests {
     /// printers make them, is read in pieces, every one joined on, as one pass reads it.
     #[test]
     fn a_relative_e_file_that_sets_e_in_each_layer_is_read_in_pieces() {
-        let text = std::fs::read_to_string(format!(
-            "{}/tests/fixtures/saddle_prusa_relative.gcode",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap();
-        // Its layers repeated to 12 MB, as `repeated` does a Cura slice's.
-        let first = text.find("\n;LAYER_CHANGE\n").unwrap() + 1;
-        let end = text.rfind("M107\n;TYPE:Custom").unwrap();
-        let mut file = text[..first].to_string();
-        while file.len() < 12 << 20 {
-            file.push_str(&text[first..end]);
-        }
-        file.push_str(&text[end..]);
-        let seams = pieces::seams(file.as_bytes());
-        if seams.is_empty() {
-            return; // one core: one pass
-        }
+        let Some((file, seams)) = repeated_and_cut("tests/fixtures/saddle_prusa_relative.gcode") else { return };
         let (in_pieces, joined) = read_as(file.as_bytes(), true, &seams).unwrap();
         assert_eq!(joined, seams.len(), "every piece joined on");
         assert!(in_pieces == read_as(file.as_bytes(), true, &[]).unwrap().0);
