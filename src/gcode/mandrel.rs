@@ -358,6 +358,7 @@ pub(super) fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
 
 /// A plain move's reading: whether it is a rapid, the text of its X, Y, Z, E and F numbers (the
 /// last of each), and where it ends in the text it was read from.
+#[derive(Clone, Copy)]
 pub(super) struct PlainMove<'a> {
     rapid: bool,
     words: [Option<&'a [u8]>; 5],
@@ -416,8 +417,7 @@ impl<'f> Reader<'f> {
                 at = next;
                 continue;
             }
-            // The reference reads every line as text: words and all.
-            let quick = self.skim_line_at(file, at).or_else(|| skim.then(|| self.run_plain_line_at(file, at))?);
+            let quick = plain_move(&file[at..]).and_then(|m| self.plain_line_at(file, at, m, skim));
             at = match quick {
                 Some(next) => next,
                 None => {
@@ -469,17 +469,18 @@ impl<'f> Reader<'f> {
         }
     }
 
-    /// Skims the plain move that `text` starts with (at `start` in the file) when nothing needs its
-    /// effect now, and tells where in `text` it ends; `None` when it must run in full.
-    fn skim(&mut self, start: usize, text: &'f [u8]) -> Option<usize> {
-        let relative_e = self.may_skim(start)?.e_is_relative();
-        let PlainMove { rapid, words: [x, y, z, e, feed], end, .. } = plain_move(text)?;
+    /// Skims the plain move `m`, starting at `start` in the file, when nothing needs its effect
+    /// now; false when it must run in full.
+    fn skim(&mut self, start: usize, m: PlainMove<'f>) -> bool {
+        let Some(relative_e) = self.may_skim(start).map(MachineState::e_is_relative) else { return false };
+        let PlainMove { rapid, words: [x, y, z, e, feed], .. } = m;
         // Relative E adds up, so it is read now, in file order as every reading adds it.
         if let Some(e) = e.filter(|_| relative_e) {
-            self.state().e += scan::number(e)?;
+            let Some(step) = scan::number(e) else { return false };
+            self.state().e += step;
         }
         self.deferred.pass([x, y, z, e.filter(|_| !relative_e), feed], feed.filter(|_| rapid));
-        Some(end)
+        true
     }
 
     /// The machine's state, when nothing needs the effect of a plain move starting at `start` now.
@@ -541,32 +542,39 @@ impl<'f> Reader<'f> {
         Some(at + run.len())
     }
 
-    /// Skims the line at `at` if it is a plain move written plainly (no indent, number, comment or
-    /// checksum), straight from the file; returns where the next line starts. The lines no run
-    /// covers take this path: those of a `\r\n` or relative-E file, a line with a tab.
-    fn skim_line_at(&mut self, file: &'f [u8], at: usize) -> Option<usize> {
-        let text = &file[at..];
-        let end = self.skim(at, text)?;
+    /// Reads the plain move `m`, written plainly at `at` (no indent, number, comment or checksum):
+    /// skimmed where nothing needs its effect now, or else run in full (but not for the
+    /// reference, `skim` false, which reads every line as text). The lines no run covers take
+    /// this path: the outer walls' lines, which place the mesh; the moves while retracted; those
+    /// of a `\r\n` or relative-E file, or with a tab. Returns where the next line starts; `None`
+    /// leaves the line to the full reading (as a number that does not read).
+    ///
+    /// The line is parsed once, by the caller, for both ways: trying each parsed it, and a line
+    /// that is neither (an E-only or F-only move: PrusaSlicer's retractions and feed changes) a
+    /// third time in the full reading. Reading a 10 MB PrusaSlicer slice (callgrind): 174 → 168
+    /// million instructions; Cura's, 78.5 → 77.5.
+    fn plain_line_at(&mut self, file: &'f [u8], at: usize, m: PlainMove<'f>, skim: bool) -> Option<usize> {
+        if !self.skim(at, m) {
+            if !skim {
+                return None;
+            }
+            self.run_plain(at, m)?;
+        }
         self.fan_off_at = None;
-        Some(at + past_ending(text, end))
+        Some(at + past_ending(&file[at..], m.end))
     }
 
-    /// Runs the line at `at` in full, when it is a plain move written plainly, from the words that
-    /// `plain_move` found rather than reading them again: the outer walls' lines, which place the
-    /// mesh, take this path. A number that does not read is left to the full reading.
-    fn run_plain_line_at(&mut self, file: &'f [u8], at: usize) -> Option<usize> {
-        let text = &file[at..];
-        let PlainMove { rapid, words, end } = plain_move(text)?;
+    /// Runs the plain move `m`, starting at `at`, from its words' text.
+    fn run_plain(&mut self, at: usize, m: PlainMove<'f>) -> Option<()> {
         let mut axes = [None; 5];
-        for (axis, word) in axes.iter_mut().zip(words) {
+        for (axis, word) in axes.iter_mut().zip(m.words) {
             if let Some(word) = word {
                 *axis = Some(scan::number(word).filter(|v| v.is_finite())?);
             }
         }
-        self.fan_off_at = None;
         self.settle();
-        self.run(at, |state| Action::Move(state.go(rapid, axes, None)));
-        Some(at + past_ending(text, end))
+        self.run(at, |state| Action::Move(state.go(m.rapid, axes, None)));
+        Some(())
     }
 
     fn state(&mut self) -> &mut MachineState {
@@ -584,7 +592,7 @@ impl<'f> Reader<'f> {
             let fan_off = code.first().is_some_and(|c| c.eq_ignore_ascii_case(&b'M'))
                 && code.trim_ascii().eq_ignore_ascii_case(b"M107");
             self.fan_off_at = if fan_off { self.fan_off_at.or(Some(line.start)) } else { None };
-            if self.skim(line.start, code).is_none() {
+            if !plain_move(code).is_some_and(|m| self.skim(line.start, m)) {
                 self.settle();
                 self.run(line.start, |state| state.execute(code));
             }
