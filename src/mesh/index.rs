@@ -486,9 +486,15 @@ impl Grid {
     fn file(&mut self, flat: &mut [Flat], reach: &[front::Reach], frame: Frame) {
         let cells = self.nx * self.ny;
         let grid = &*self;
+        // A cell's number is its row's part plus its column's: worked out whole for each of a
+        // record's cells (5.8 a triangle on the saddle, counted and then filed), it was 6% of a
+        // 1M-triangle build's instructions (callgrind: 2,105 → 1,972 million).
         let (counts, mut ids) = bucket_sort(cells, flat.len(), |id| {
-            let [x, y] = [0, 1].map(|axis| usize::from(reach[id].start[axis])..=usize::from(reach[id].end[axis]));
-            y.flat_map(move |cy| x.clone().map(move |cx| grid.index(cx, cy)))
+            let [x, y] = [0, 1].map(|axis| usize::from(reach[id].start[axis])..usize::from(reach[id].end[axis]) + 1);
+            y.flat_map(move |cy| {
+                let row = grid.row_part(cy);
+                x.clone().map(move |cx| row + grid.column_part(cx))
+            })
         });
         // Cells sort on both cores, a group of cells at a time (a slice for each cell would take
         // 16 bytes a cell: on 10M triangles, 160 MB at the peak).
@@ -564,8 +570,19 @@ impl Grid {
 
     /// Tile by tile, row-major inside a tile.
     fn index(&self, cx: usize, cy: usize) -> usize {
-        let tile = (cy / TILE) * (self.nx / TILE) + cx / TILE;
-        tile * TILE * TILE + (cy % TILE) * TILE + cx % TILE
+        self.row_part(cy) + self.column_part(cx)
+    }
+
+    /// What row `cy` adds to a cell's number: the rows of tiles before its own, and its place
+    /// among its tile's rows.
+    fn row_part(&self, cy: usize) -> usize {
+        (cy / TILE) * (self.nx / TILE) * TILE * TILE + (cy % TILE) * TILE
+    }
+
+    /// What column `cx` adds to a cell's number: the tiles before it in its row of tiles, and its
+    /// place in its tile's row.
+    fn column_part(&self, cx: usize) -> usize {
+        (cx / TILE) * TILE * TILE + cx % TILE
     }
 
     /// The cell numbered `c`: the inverse of [`Grid::index`].
