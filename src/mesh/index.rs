@@ -126,7 +126,7 @@ struct Level {
     min_depth: Vec<f32>,
 }
 
-/// How a point query finds a corner's plane point. Straight down, the usual direction, the plane
+/// How a point query, and the build, find a corner's plane point. Straight down, the usual direction, the plane
 /// point is the corner's own x and y: picking them rather than working them out from the frame
 /// takes a third of the arithmetic out of a containment test (1M triangles: 68 → 63 ns a ray).
 trait ToPlane: Copy {
@@ -202,8 +202,18 @@ fn coord(p: DVec2) -> Coord<f64> {
 
 impl PlanarIndex {
     pub fn build(mesh: &Mesh, frame: Frame) -> Self {
+        match straight_down(&frame) {
+            true => Self::build_seen(mesh, frame, StraightDown),
+            false => Self::build_seen(mesh, frame, frame),
+        }
+    }
+
+    /// The build, with the corners' plane points found by `plane`, as a query finds them: straight
+    /// down, working them out from the frame took 6% of a 1M-triangle build's instructions
+    /// (callgrind: 1,972 → 1,847 million a build).
+    fn build_seen(mesh: &Mesh, frame: Frame, plane: impl ToPlane + Sync) -> Self {
         let triangles = &mesh.triangles;
-        let boxes = || triangles.par_iter().map(|t| plane_box(&t.corners().map(|p| frame.to_plane(p))));
+        let boxes = || triangles.par_iter().map(|t| plane_box(&t.corners().map(|p| plane.to_plane(p))));
         let (lo, hi) = boxes().reduce(|| (DVec2::INFINITY, DVec2::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         let mut grid = Grid::frame(lo, hi, triangles.len());
         // Records go in the order of the cells holding their box's low corner (a counting sort):
@@ -216,7 +226,7 @@ impl PlanarIndex {
         order
             .par_iter()
             .map(|&t| {
-                let (record, extent) = Flat::new(&triangles[t as usize], t, frame);
+                let (record, extent) = Flat::new(&triangles[t as usize], t, frame, plane);
                 let (x, y) = grid.span(extent.lo, extent.hi);
                 let start = [*x.start(), *y.start()].map(|c| c as u16);
                 let end = [*x.end(), *y.end()].map(|c| c as u16);
@@ -224,7 +234,7 @@ impl PlanarIndex {
             })
             .unzip_into_vecs(&mut flat, &mut reach);
         drop(order);
-        grid.file(&mut flat, &reach, frame);
+        grid.file(&mut flat, &reach, plane);
         Self { frame, flat, grid }
     }
 
@@ -483,7 +493,7 @@ impl Grid {
 
     /// Files every record in each cell its box touches, least deep first, and marks those in
     /// front.
-    fn file(&mut self, flat: &mut [Flat], reach: &[front::Reach], frame: Frame) {
+    fn file(&mut self, flat: &mut [Flat], reach: &[front::Reach], plane: impl ToPlane + Sync) {
         let cells = self.nx * self.ny;
         let grid = &*self;
         // A cell's number is its row's part plus its column's: worked out whole for each of a
@@ -522,10 +532,7 @@ impl Grid {
                     *slot = *key as u32;
                 }
                 let position = grid.position(c);
-                match straight_down(&frame) {
-                    true => screen.cell(cell, position, records, reach, StraightDown, &in_front),
-                    false => screen.cell(cell, position, records, reach, frame, &in_front),
-                }
+                screen.cell(cell, position, records, reach, plane, &in_front);
             }
         });
         flat.par_iter_mut().zip(in_front).for_each(|(r, front)| r.front = front.into_inner());
@@ -686,9 +693,9 @@ impl Flat {
     }
 
     /// The record, and what the build needs of it besides.
-    fn new(t: &Triangle, triangle: u32, frame: Frame) -> (Self, Extent) {
+    fn new(t: &Triangle, triangle: u32, frame: Frame, seen: impl ToPlane) -> (Self, Extent) {
         let points = t.corners();
-        let plane = points.map(|p| frame.to_plane(p));
+        let plane = points.map(|p| seen.to_plane(p));
         let (lo, hi) = plane_box(&plane);
         let area = orient2d(coord(plane[0]), coord(plane[1]), coord(plane[2]));
         let normal = t.area_vector().normalize();
