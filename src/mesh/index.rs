@@ -126,9 +126,10 @@ struct Level {
     min_depth: Vec<f32>,
 }
 
-/// How a point query, and the build, find a corner's plane point. Straight down, the usual direction, the plane
-/// point is the corner's own x and y: picking them rather than working them out from the frame
-/// takes a third of the arithmetic out of a containment test (1M triangles: 68 → 63 ns a ray).
+/// How a point query, and the build, find a corner's plane point. Straight down, the usual
+/// direction, the plane point is the corner's own x and y: picking them rather than working them
+/// out from the frame takes a third of the arithmetic out of a containment test (1M triangles:
+/// 68 → 63 ns a ray).
 trait ToPlane: Copy {
     fn to_plane(self, p: DVec3) -> DVec2;
 
