@@ -204,15 +204,15 @@ fn coord(p: DVec2) -> Coord<f64> {
 impl PlanarIndex {
     pub fn build(mesh: &Mesh, frame: Frame) -> Self {
         match straight_down(&frame) {
-            true => Self::build_seen(mesh, frame, StraightDown),
-            false => Self::build_seen(mesh, frame, frame),
+            true => Self::build_with(mesh, frame, StraightDown),
+            false => Self::build_with(mesh, frame, frame),
         }
     }
 
     /// The build, with the corners' plane points found by `plane`, as a query finds them: straight
     /// down, working them out from the frame took 6% of a 1M-triangle build's instructions
     /// (callgrind: 1,972 → 1,847 million a build).
-    fn build_seen(mesh: &Mesh, frame: Frame, plane: impl ToPlane + Sync) -> Self {
+    fn build_with(mesh: &Mesh, frame: Frame, plane: impl ToPlane + Sync) -> Self {
         let triangles = &mesh.triangles;
         let boxes = || triangles.par_iter().map(|t| plane_box(&t.corners().map(|p| plane.to_plane(p))));
         let (lo, hi) = boxes().reduce(|| (DVec2::INFINITY, DVec2::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
@@ -694,9 +694,9 @@ impl Flat {
     }
 
     /// The record, and what the build needs of it besides.
-    fn new(t: &Triangle, triangle: u32, frame: Frame, seen: impl ToPlane) -> (Self, Extent) {
+    fn new(t: &Triangle, triangle: u32, frame: Frame, to_plane: impl ToPlane) -> (Self, Extent) {
         let points = t.corners();
-        let plane = points.map(|p| seen.to_plane(p));
+        let plane = points.map(|p| to_plane.to_plane(p));
         let (lo, hi) = plane_box(&plane);
         let area = orient2d(coord(plane[0]), coord(plane[1]), coord(plane[2]));
         let normal = t.area_vector().normalize();
