@@ -64,6 +64,14 @@ impl Screen {
         plane: impl ToPlane,
         in_front: &[AtomicBool],
     ) {
+        // A pair's overlap starts here when one of them starts in this column and one in this
+        // row: records starting in both pair with every other, those starting in the column
+        // alone with those starting in the row alone, and no other pair is this cell's. Each
+        // record is sorted into those as the group is found, in the same pass.
+        let Self { both, column, row, seen } = self;
+        both.clear();
+        column.clear();
+        row.clear();
         let mut deepest = f32::NEG_INFINITY;
         let mut group = ids.len();
         for (k, &id) in ids.iter().enumerate() {
@@ -73,7 +81,14 @@ impl Screen {
                 break;
             }
             if record.winding != 0 {
-                deepest = deepest.max(reach[id as usize].max_depth);
+                let reach = &reach[id as usize];
+                deepest = deepest.max(reach.max_depth);
+                match reach.start.map(usize::from) {
+                    [x, y] if x == position.0 && y == position.1 => both.push(k),
+                    [x, _] if x == position.0 => column.push(k),
+                    [_, y] if y == position.1 => row.push(k),
+                    _ => {}
+                }
             }
         }
         // The pairs of a group grow as its square: a bigger one (a fan of thin facets around one
@@ -85,26 +100,7 @@ impl Screen {
         if behind == 0 {
             return;
         }
-        // A pair's overlap starts here when one of them starts in this column and one in this
-        // row: records starting in both pair with every other, those starting in the column
-        // alone with those starting in the row alone, and no other pair is this cell's.
-        let Self { both, column, row, seen } = self;
-        both.clear();
-        column.clear();
-        row.clear();
         let ids = &ids[..group];
-        for (k, &id) in ids.iter().enumerate() {
-            let record = &flat[id as usize];
-            if record.winding == 0 {
-                continue;
-            }
-            match reach[id as usize].start.map(usize::from) {
-                [x, y] if x == position.0 && y == position.1 => both.push(k),
-                [x, _] if x == position.0 => column.push(k),
-                [_, y] if y == position.1 => row.push(k),
-                _ => {}
-            }
-        }
         if both.is_empty() && (column.is_empty() || row.is_empty()) {
             return;
         }
