@@ -6,6 +6,7 @@
 
 use super::cura_settings;
 use super::machine::{Action, MachineState};
+use super::plain_move::{PlainMove, plain_move};
 use super::plain_run::plain_run_len;
 use super::scan::{self, Line};
 use super::walls::OuterWalls;
@@ -313,63 +314,6 @@ impl<'f> Deferred<'f> {
     }
 }
 
-/// A plain absolute `G0`/`G1` move with X, Y or Z (the fast path's lines): whether it is a rapid,
-/// its words' text, and where it ends in `text` (at a line ending or the end of `text`). `None`
-/// for anything to run in full. Reading up to the line ending lets the reader skim a move
-/// straight from the file, before it has looked for the line's end or a comment.
-pub(super) fn plain_move(text: &[u8]) -> Option<PlainMove<'_>> {
-    let ends_word = |c: &u8| matches!(c, b' ' | b'\t' | b'\r' | b'\n');
-    let rapid = match text {
-        [b'G', b'0', rest @ ..] if rest.first().is_none_or(ends_word) => true,
-        [b'G', b'1', rest @ ..] if rest.first().is_none_or(ends_word) => false,
-        _ => return None,
-    };
-    let mut words: [Option<&[u8]>; 5] = [None; 5]; // X Y Z E F
-    let mut at = 2;
-    let end = loop {
-        while at < text.len() && (text[at] == b' ' || text[at] == b'\t') {
-            at += 1;
-        }
-        let letter = match text.get(at) {
-            None | Some(b'\n') => break at,
-            Some(b'\r') if text.get(at + 1) == Some(&b'\n') => break at,
-            Some(&letter) => letter,
-        };
-        let start = at + 1;
-        at = start + scan::number_len(&text[start..]);
-        if at == start || text.get(at).is_some_and(|c| !ends_word(c)) {
-            return None; // an exponent, a letter without a number, or text: the full reader decides
-        }
-        let slot = match letter {
-            b'X' => 0,
-            b'Y' => 1,
-            b'Z' => 2,
-            b'E' => 3,
-            b'F' => 4,
-            _ => return None,
-        };
-        words[slot] = Some(&text[start..at]); // a word given twice: its last, as the full reading keeps
-    };
-    if words[0].is_none() && words[1].is_none() && words[2].is_none() {
-        return None; // an E-only move may be a retraction
-    }
-    Some(PlainMove { rapid, words, end })
-}
-
-/// A plain move's reading: whether it is a rapid, the text of its X, Y, Z, E and F numbers (the
-/// last of each), and where it ends in the text it was read from.
-#[derive(Clone, Copy)]
-pub(super) struct PlainMove<'a> {
-    rapid: bool,
-    words: [Option<&'a [u8]>; 5],
-    pub(super) end: usize,
-}
-
-/// Where the line whose text ends at `end` of `text` is followed by the next.
-fn past_ending(text: &[u8], end: usize) -> usize {
-    end + text[end..].iter().take(2).position(|c| *c == b'\n').map_or(0, |i| i + 1)
-}
-
 #[derive(Default)]
 struct Reader<'f> {
     /// Lines from here on are always run in full.
@@ -561,17 +505,12 @@ impl<'f> Reader<'f> {
             self.run_plain(at, m)?;
         }
         self.fan_off_at = None;
-        Some(at + past_ending(&file[at..], m.end))
+        Some(at + m.next_line(&file[at..]))
     }
 
     /// Runs the plain move `m`, starting at `at`, from its words' text.
     fn run_plain(&mut self, at: usize, m: PlainMove<'f>) -> Option<()> {
-        let mut axes = [None; 5];
-        for (axis, word) in axes.iter_mut().zip(m.words) {
-            if let Some(word) = word {
-                *axis = Some(scan::number(word).filter(|v| v.is_finite())?);
-            }
-        }
+        let axes = m.numbers()?;
         self.settle();
         self.run(at, |state| Action::Move(state.go(m.rapid, axes, None)));
         Some(())

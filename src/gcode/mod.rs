@@ -7,6 +7,7 @@ pub mod emit;
 pub mod machine;
 pub mod mandrel;
 pub mod placement;
+mod plain_move;
 mod plain_run;
 pub mod printed;
 pub mod scan;

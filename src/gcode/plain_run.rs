@@ -237,7 +237,7 @@ fn classes_bytewise(block: &[u8; 64]) -> Classes {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gcode::mandrel::plain_move;
+    use crate::gcode::plain_move::plain_move;
     use proptest::prelude::*;
 
     /// The vector classifiers this processor runs (none off x86-64, or without AVX2).

@@ -433,14 +433,16 @@ impl PlanarIndex {
 
     /// The distance from `p` to the nearest facet, if one lies within `radius`.
     ///
-    /// The search box grows from one cell each way, doubling until it holds a facet nearer than
-    /// its half-width (a facet within distance h of `p` has a point within h of it in the plane,
-    /// so it is in the box) or reaches `radius`: on a fine mesh the whole radius can hold millions
-    /// of triangles, while the nearest is usually a cell or two away (the fit's wall points, half
-    /// a line width from the mesh, are answered from 3 × 3 cells instead of 9 × 9).
+    /// The search box grows from a quarter of a cell each way, doubling until it holds a facet
+    /// nearer than its half-width (a facet within distance h of `p` has a point within h of it in
+    /// the plane, so it is in the box) or reaches `radius`: on a fine mesh the whole radius can
+    /// hold millions of triangles, while the nearest is usually a cell or two away. The fit's wall
+    /// points lie half a line width from the mesh: on the example's coarse mesh, starting from a
+    /// whole cell made 4,000 of them cost 40.7 million instructions, from a quarter 13.4 (an
+    /// eighth, 12.0).
     pub fn distance_within(&self, p: DVec3, radius: f64) -> Option<f64> {
         let q = self.frame.to_plane(p);
-        let mut reach = self.grid.cell.min(radius);
+        let mut reach = (self.grid.cell * 0.25).min(radius);
         loop {
             let mut nearest: Option<f64> = None;
             let box_reach = DVec2::splat(reach);
