@@ -171,7 +171,8 @@ struct Met {
 }
 
 /// Where the ray through `q` meets the record's triangle, if the closed projected triangle holds
-/// `q`.
+/// `q`. Inlined: called from two places, it was left a call, 82 instructions a record.
+#[inline(always)]
 fn point_on(flat: &Flat, q: DVec2, plane: impl ToPlane) -> Option<Met> {
     let s = f64::from(flat.winding);
     let corners = flat.facet.corners();
@@ -251,14 +252,16 @@ impl PlanarIndex {
             true => self.first_hit_in(cell, q, StraightDown),
             false => self.first_hit_in(cell, q, self.frame),
         }
+        .map(|(flat, point)| self.hit(flat, point))
     }
 
     fn straight_down(&self) -> bool {
         straight_down(&self.frame)
     }
 
-    /// The first hit among the triangles of cell number `cell`, which holds `q`.
-    fn first_hit_in(&self, cell: usize, q: DVec2, plane: impl ToPlane) -> Option<Hit> {
+    /// The first hit among the triangles of cell number `cell`, which holds `q`: the record hit
+    /// and where.
+    fn first_hit_in(&self, cell: usize, q: DVec2, plane: impl ToPlane) -> Option<(&Flat, DVec3)> {
         let mut best: Option<(f64, &Flat, DVec3)> = None;
         for &id in self.grid.list(cell) {
             let flat = &self.flat[id as usize];
@@ -267,14 +270,14 @@ impl PlanarIndex {
             }
             let Some(met) = point_on(flat, q, plane) else { continue };
             if met.inside && flat.front {
-                return Some(self.hit(flat, met.point));
+                return Some((flat, met.point));
             }
             let depth = self.frame.depth(met.point);
             if best.is_none_or(|(d, b, _)| depth < d || (depth == d && flat.triangle < b.triangle)) {
                 best = Some((depth, flat, met.point));
             }
         }
-        best.map(|(_, flat, point)| self.hit(flat, point))
+        best.map(|(_, flat, point)| (flat, point))
     }
 
     fn hit(&self, flat: &Flat, point: DVec3) -> Hit {
@@ -338,12 +341,30 @@ impl PlanarIndex {
     ) -> Vec<usize> {
         let g = &self.grid;
         let mut missed = Vec::new();
+        // The last record hit, when it is in front: a point strictly inside it has its hit there
+        // (see [`front`]), as the whole search would find, and a path's next point often lies in
+        // the same facet. On the 100k-triangle saddle, ten points a facet, a ray took 312 → 218
+        // instructions (callgrind) and 44 → 33 ns; on 1M, where 30% of points stay in the last
+        // facet, 2,475 → 2,456 million instructions a million rays, in the same time (59–61 ns
+        // against 60). Tried second, the facet hit before the last gave 31 ns on 100k and cost
+        // 30 million instructions more on 1M.
+        let mut last: Option<&Flat> = None;
         let mut cast = |i: usize, q: DVec2, cell: Option<usize>, slot: &mut MaybeUninit<Hit>| {
-            let hit = cell.and_then(|c| self.first_hit_in(c, q, plane));
-            if hit.is_none() {
-                missed.push(i);
+            if let Some(flat) = last
+                && let Some(met) = point_on(flat, q, plane).filter(|met| met.inside)
+            {
+                slot.write(self.hit(flat, met.point));
+                return;
             }
-            slot.write(hit.unwrap_or(Hit::UNSET));
+            let found = cell.and_then(|c| self.first_hit_in(c, q, plane));
+            last = found.and_then(|(flat, _)| flat.front.then_some(flat));
+            match found {
+                Some((flat, point)) => slot.write(self.hit(flat, point)),
+                None => {
+                    missed.push(i);
+                    slot.write(Hit::UNSET)
+                }
+            };
         };
         if !ask_ahead {
             points.iter().zip(hits).enumerate().for_each(|(i, (q, slot))| cast(i, *q, g.cell_number_at(*q), slot));
@@ -893,6 +914,38 @@ mod tests {
         assert_eq!(index.distance_within(DVec3::new(1.0, 2.0, 1.0), 1.0), None);
     }
 
+    /// A bumpy grid crossed by a tilted sliver, under a roof over part of it and beside a fold,
+    /// indexed from straight down when `dx` and `dy` are small, else aslant: some of its records
+    /// are in front and some are not.
+    fn overlapping(dx: f64, dy: f64) -> (PlanarIndex, Frame) {
+        let mut mesh = grid(6, |x, y| (x * 1.3).sin() + (y * 0.7).cos());
+        mesh.triangles.extend(
+            [
+                [[0.5, 2.3, -2.0], [5.5, 3.9, 3.0], [5.5, 4.1, 3.0]],
+                [[1.0, 1.0, 4.0], [3.0, 1.0, 4.5], [1.0, 3.0, 4.0]],
+                [[4.0, 0.0, 2.5], [5.0, 1.0, 2.5], [4.0, 1.0, 2.6]],
+                [[4.0, 0.0, 2.5], [5.0, 1.0, 2.5], [4.8, 0.5, 2.4]],
+            ]
+            .map(|t| Triangle(t.map(Vec3::from))),
+        );
+        let straight = dx.abs() < 0.1 && dy.abs() < 0.1;
+        let frame = if straight { down() } else { Frame::new(DVec3::new(dx, dy, -1.0)).unwrap() };
+        let index = PlanarIndex::build(&mesh, frame);
+        let fronts = index.flat.iter().filter(|r| r.front).count();
+        assert!(fronts > 10 && fronts < mesh.triangles.len() - 20, "{fronts}");
+        (index, frame)
+    }
+
+    /// The hit at `q` found by trying every record: the least deep, ties to the lower triangle.
+    fn least_deep_of_all(index: &PlanarIndex, q: DVec2) -> Option<(u32, DVec3)> {
+        let met = |f: &Flat| match index.straight_down() {
+            true => point_on(f, q, StraightDown),
+            false => point_on(f, q, index.frame),
+        };
+        let all = index.flat.iter().filter_map(|f| met(f).map(|m| (index.frame.depth(m.point), f.triangle, m.point)));
+        all.min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))).map(|(_, t, p)| (t, p))
+    }
+
     proptest! {
         /// The growing search finds what a search of every triangle finds.
         #[test]
@@ -912,30 +965,38 @@ mod tests {
         fn the_first_hit_is_the_least_deep_of_all(
             x in -0.5f64..6.5, y in -0.5f64..6.5, on_edges in proptest::bool::ANY, dx in -0.3f64..0.3, dy in -0.3f64..0.3
         ) {
-            let mut mesh = grid(6, |x, y| (x * 1.3).sin() + (y * 0.7).cos());
-            mesh.triangles.extend([
-                [[0.5, 2.3, -2.0], [5.5, 3.9, 3.0], [5.5, 4.1, 3.0]],
-                [[1.0, 1.0, 4.0], [3.0, 1.0, 4.5], [1.0, 3.0, 4.0]],
-                [[4.0, 0.0, 2.5], [5.0, 1.0, 2.5], [4.0, 1.0, 2.6]],
-                [[4.0, 0.0, 2.5], [5.0, 1.0, 2.5], [4.8, 0.5, 2.4]],
-            ].map(|t| Triangle(t.map(Vec3::from))));
-            let straight = dx.abs() < 0.1 && dy.abs() < 0.1;
-            let frame = if straight { down() } else { Frame::new(DVec3::new(dx, dy, -1.0)).unwrap() };
-            let index = PlanarIndex::build(&mesh, frame);
-            let fronts = index.flat.iter().filter(|r| r.front).count();
-            prop_assert!(fronts > 10 && fronts < mesh.triangles.len() - 20, "{fronts}");
+            let (index, frame) = overlapping(dx, dy);
             // On edges: on a grid line y = j, at a quarter step along it (corners among them).
             let (x, y) = if on_edges { (x.round() + (y * 4.0).round() / 4.0 % 1.0, y.round()) } else { (x, y) };
             let q = frame.to_plane(DVec3::new(x, y, 0.0));
-            let every = |plane: &dyn Fn(&Flat) -> Option<Met>| {
-                index.flat.iter().filter_map(|f| plane(f).map(|m| (frame.depth(m.point), f.triangle, m.point))).min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
-            };
-            let expected = match index.straight_down() {
-                true => every(&|f| point_on(f, q, StraightDown)),
-                false => every(&|f| point_on(f, q, frame)),
-            };
             let found = index.first_hit(q);
-            prop_assert_eq!(found.map(|h| (h.triangle, h.point)), expected.map(|(_, t, p)| (t, p)));
+            prop_assert_eq!(found.map(|h| (h.triangle, h.point)), least_deep_of_all(&index, q));
+        }
+
+        /// Along a path, where each point is tried first against the facet in front that the one
+        /// before it hit, each point's hit is still the least deep of all: steps short enough that
+        /// most stay in the last facet, over the same mesh, in and out of the roof's shadow.
+        #[test]
+        fn a_paths_hits_are_the_least_deep_of_all(
+            x in 0.0f64..6.0, y in 0.0f64..6.0, angle in 0.0f64..6.3, step in 0.02f64..0.3,
+            ask_ahead in proptest::bool::ANY, dx in -0.3f64..0.3, dy in -0.3f64..0.3
+        ) {
+            let (index, frame) = overlapping(dx, dy);
+            let path: Vec<DVec2> = (0..60)
+                .map(|i| {
+                    let turn = angle + (i as f64 * 0.2).sin();
+                    frame.to_plane(DVec3::new(x + step * i as f64 * turn.cos(), y + step * i as f64 * turn.sin(), 0.0))
+                })
+                .collect();
+            let mut hits = Vec::new();
+            let missed = index.cast_into_spare(&path, &mut hits, |points, slots| match index.straight_down() {
+                true => index.cast_path(points, slots, ask_ahead, StraightDown),
+                false => index.cast_path(points, slots, ask_ahead, frame),
+            });
+            for (i, (q, hit)) in path.iter().zip(&hits).enumerate() {
+                let found = (!missed.contains(&i)).then_some((hit.triangle, hit.point));
+                prop_assert_eq!(found, least_deep_of_all(&index, *q), "point {}", i);
+            }
         }
 
         /// On a bumpy grid, a hit always lies on the triangle it names, at the plane point asked,
