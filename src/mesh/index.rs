@@ -249,19 +249,25 @@ impl PlanarIndex {
     pub fn first_hit(&self, q: DVec2) -> Option<Hit> {
         let cell = self.grid.cell_number_at(q)?;
         match self.straight_down() {
-            true => self.first_hit_in(cell, q, StraightDown),
-            false => self.first_hit_in(cell, q, self.frame),
+            true => self.first_hit_in(cell, q, StraightDown, |flat, point| self.hit(flat, point)),
+            false => self.first_hit_in(cell, q, self.frame, |flat, point| self.hit(flat, point)),
         }
-        .map(|(flat, point)| self.hit(flat, point))
     }
 
     fn straight_down(&self) -> bool {
         straight_down(&self.frame)
     }
 
-    /// The first hit among the triangles of cell number `cell`, which holds `q`: the record hit
-    /// and where.
-    fn first_hit_in(&self, cell: usize, q: DVec2, plane: impl ToPlane) -> Option<(&Flat, DVec3)> {
+    /// The first hit among the triangles of cell number `cell`, which holds `q`, as `found` makes
+    /// it of the record hit and where. (Returning the record and point, for each caller to make
+    /// its hit of, took the rays of 1M triangles 58 → 62 ns; so, 55.)
+    fn first_hit_in<'a, R>(
+        &'a self,
+        cell: usize,
+        q: DVec2,
+        plane: impl ToPlane,
+        found: impl Fn(&'a Flat, DVec3) -> R,
+    ) -> Option<R> {
         let mut best: Option<(f64, &Flat, DVec3)> = None;
         for &id in self.grid.list(cell) {
             let flat = &self.flat[id as usize];
@@ -270,14 +276,14 @@ impl PlanarIndex {
             }
             let Some(met) = point_on(flat, q, plane) else { continue };
             if met.inside && flat.front {
-                return Some((flat, met.point));
+                return Some(found(flat, met.point));
             }
             let depth = self.frame.depth(met.point);
             if best.is_none_or(|(d, b, _)| depth < d || (depth == d && flat.triangle < b.triangle)) {
                 best = Some((depth, flat, met.point));
             }
         }
-        best.map(|(_, flat, point)| (flat, point))
+        best.map(|(_, flat, point)| found(flat, point))
     }
 
     fn hit(&self, flat: &Flat, point: DVec3) -> Hit {
@@ -341,33 +347,35 @@ impl PlanarIndex {
     ) -> Vec<usize> {
         let g = &self.grid;
         let mut missed = Vec::new();
-        // The last record hit, when it is in front: a point strictly inside it has its hit there
-        // (see [`front`]), as the whole search would find, and a path's next point often lies in
-        // the same facet. On the 100k-triangle saddle, ten points a facet, a ray took 312 → 218
-        // instructions (callgrind) and 44 → 33 ns; on 1M, where 30% of points stay in the last
-        // facet, 2,475 → 2,456 million instructions a million rays, in the same time (59–61 ns
-        // against 60). Tried second, the facet hit before the last gave 31 ns on 100k and cost
-        // 30 million instructions more on 1M.
-        let mut last: Option<&Flat> = None;
-        let mut cast = |i: usize, q: DVec2, cell: Option<usize>, slot: &mut MaybeUninit<Hit>| {
-            if let Some(flat) = last
-                && let Some(met) = point_on(flat, q, plane).filter(|met| met.inside)
-            {
-                slot.write(self.hit(flat, met.point));
-                return;
+        // Casts point `i` into its slot, `found` making its hit of the record hit and where.
+        let mut cast = |i: usize, hit: Option<Hit>, slot: &mut MaybeUninit<Hit>| {
+            if hit.is_none() {
+                missed.push(i);
             }
-            let found = cell.and_then(|c| self.first_hit_in(c, q, plane));
-            last = found.and_then(|(flat, _)| flat.front.then_some(flat));
-            match found {
-                Some((flat, point)) => slot.write(self.hit(flat, point)),
-                None => {
-                    missed.push(i);
-                    slot.write(Hit::UNSET)
-                }
-            };
+            slot.write(hit.unwrap_or(Hit::UNSET));
         };
         if !ask_ahead {
-            points.iter().zip(hits).enumerate().for_each(|(i, (q, slot))| cast(i, *q, g.cell_number_at(*q), slot));
+            // The last record hit, when it is in front, first: a point strictly inside it has its
+            // hit there (see [`front`]), as the whole search would find, and a path's next point
+            // often lies in the same facet. On the 100k-triangle saddle, ten points a facet, rays
+            // took 45 → 28.5 ns (610 against 788 million instructions for a million, with the
+            // build). Where memory is asked ahead it is not tried: on 1M triangles (30% of points
+            // stay in their facet) and 4M it cost 2–10 ns a ray, in fewer instructions, as the
+            // points it speeds leave less time for memory to answer; tried only while most points
+            // of the last 64 had stayed, 3–5 ns. Tried second, the facet hit before the last
+            // saved nothing more.
+            let mut last: Option<&Flat> = None;
+            for (i, (q, slot)) in points.iter().zip(hits).enumerate() {
+                if let Some(flat) = last
+                    && let Some(met) = point_on(flat, *q, plane).filter(|met| met.inside)
+                {
+                    slot.write(self.hit(flat, met.point));
+                    continue;
+                }
+                let found = g.cell_number_at(*q).and_then(|c| self.first_hit_in(c, *q, plane, |f, p| (f, p)));
+                cast(i, found.map(|(flat, point)| self.hit(flat, point)), slot);
+                last = found.and_then(|(flat, _)| flat.front.then_some(flat));
+            }
             return missed;
         }
         // The cells of the next 16 points, each worked out once, as it comes into view.
@@ -389,7 +397,7 @@ impl PlanarIndex {
                     prefetch(&self.flat[id as usize]);
                 }
             }
-            cast(i, *q, cell, slot);
+            cast(i, cell.and_then(|c| self.first_hit_in(c, *q, plane, |flat, point| self.hit(flat, point))), slot);
         }
         missed
     }
