@@ -347,7 +347,7 @@ impl PlanarIndex {
     ) -> Vec<usize> {
         let g = &self.grid;
         let mut missed = Vec::new();
-        // Casts point `i` into its slot, `found` making its hit of the record hit and where.
+        // Writes point `i`'s hit into its slot, or notes the miss.
         let mut cast = |i: usize, hit: Option<Hit>, slot: &mut MaybeUninit<Hit>| {
             if hit.is_none() {
                 missed.push(i);
