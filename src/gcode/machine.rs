@@ -310,3 +310,37 @@ fn flatten_arc(m: &Move, arc: Arc) -> Result<Vec<DVec3>, String> {
     points.push(m.to);
     Ok(points)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every line run through the full reading: the reference for `moves`' fast path.
+    fn every_line_in_full(text: &[u8], mut state: MachineState) -> Vec<Move> {
+        let actions = scan::lines(text).map(|line| state.execute(line.code()));
+        actions.filter_map(|action| if let Action::Move(step) = action { Some(step) } else { None }).collect()
+    }
+
+    /// Real slices' moves, from Cura and PrusaSlicer (absolute and relative E, firmware
+    /// retraction, a raft), with LF and CRLF endings: the same moves each way, bit for bit.
+    #[test]
+    fn plain_moves_run_from_their_words_as_in_full() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures");
+        let mut compared = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "gcode") {
+                continue;
+            }
+            let lf = std::fs::read(&path).unwrap();
+            let crlf: Vec<u8> =
+                lf.iter().flat_map(|&b| if b == b'\n' { vec![b'\r', b'\n'] } else { vec![b] }).collect();
+            for text in [&lf, &crlf] {
+                let fast: Vec<Move> = moves(text, MachineState::default()).collect();
+                assert_eq!(fast, every_line_in_full(text, MachineState::default()), "{}", path.display());
+                compared += fast.len();
+            }
+        }
+        assert!(compared > 100_000, "{compared} moves");
+    }
+}
