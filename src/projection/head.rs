@@ -119,9 +119,62 @@ impl Sweep {
     }
 }
 
+/// Into `candidates`, the facets that may reach more than `beat` into the head at a position of
+/// `sweep` (those the index does not pass over whole regions of): also every facet that may
+/// reach more than `beat` at a position of any sweep within it, whose positions are among its
+/// own, for such a sweep's lowest tip is no lower and its reach, with its distance from this
+/// tip, no wider.
+fn gather(
+    index: &PlanarIndex,
+    mesh: &Mesh,
+    frame: &Frame,
+    under: &Underside,
+    sweep: Sweep,
+    beat: f64,
+    candidates: &mut Vec<Candidate>,
+) {
+    candidates.clear();
+    let shift = sweep.reach;
+    let envelope = |r: f64| under.floor((r - shift).max(0.0));
+    let q = frame.to_plane(sweep.tip);
+    let low = sweep.lowest_depth;
+    index.triangles_above(
+        q,
+        low,
+        under.radius + shift,
+        |r| envelope(r) + beat,
+        |id| {
+            let corners = mesh.triangles[id as usize].corners();
+            let plane = corners.map(|p| frame.to_plane(p));
+            let (lo, hi) = (plane[0].min(plane[1]).min(plane[2]), plane[0].max(plane[1]).max(plane[2]));
+            let least_depth = corners.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
+            let most = low - least_depth - envelope(q.clamp(lo, hi).distance(q));
+            if most > beat {
+                candidates.push(Candidate { id, lo, hi, least_depth, most });
+            }
+        },
+    );
+    // Deepest first, so that a sweep stops at the first that cannot beat its worst.
+    candidates.sort_unstable_by(|a, b| b.most.total_cmp(&a.most).then(a.id.cmp(&b.id)));
+}
+
+/// A facet that may reach into the head, with what every sweep's first test of it asks: its box
+/// in the plane and the depth of its highest corner, worked out once for all the sweeps of a
+/// point (in the dome's refinement, working them out for each sweep was most of its time).
+struct Candidate {
+    id: u32,
+    lo: DVec2,
+    hi: DVec2,
+    least_depth: f64,
+    /// The most it can reach into the head at any position of the sweep gathered for, and so of
+    /// any sweep within it: its highest corner against the head's lowest underside at its nearest.
+    most: f64,
+}
+
 /// How far the mandrel reaches into the head at any nozzle position of `sweep`, and into which
 /// part, when that is more than `beat` (a micrometre's grace to tell a collision, or the worst
-/// found so far when only a worse one matters); `None` otherwise.
+/// found so far when only a worse one matters); `None` otherwise. Among `candidates`, gathered
+/// for this sweep or one it lies within.
 ///
 /// A mandrel point at plane distance r from the sweep's tip is at least r − reach from the axis
 /// at any of its positions, and the head is never lower than its lowest: beyond [`NEAR_AXIS`],
@@ -129,17 +182,17 @@ impl Sweep {
 /// position. The bound is above the truth by up to `reach` (1 / tan of the cone's angle, plus the
 /// path's rise): a caller refines with shorter sweeps where it reports a collision.
 ///
-/// Facets and cells that cannot reach `beat` into the head are passed over: no point of them can
-/// be deeper than their highest point less the head's lowest underside at their nearest, and on
-/// a mandrel that rises into the head a point's twenty-odd refining sweeps each met hundreds of
-/// facets that could not beat the first.
-pub fn intrusion(
-    index: &PlanarIndex,
+/// Facets that cannot reach `beat` into the head are passed over: no point of them can be deeper
+/// than their highest point less the head's lowest underside at their nearest, and on a mandrel
+/// that rises into the head a point's twenty-odd refining sweeps each met hundreds of facets that
+/// could not beat the first.
+fn deepest(
     mesh: &Mesh,
     frame: &Frame,
     under: &Underside,
     sweep: Sweep,
     beat: f64,
+    candidates: &[Candidate],
 ) -> Option<(f64, &'static str)> {
     let q = frame.to_plane(sweep.tip);
     let tip_depth = frame.depth(sweep.tip);
@@ -154,30 +207,25 @@ pub fn intrusion(
         }
     };
     let mut worst: Option<(f64, &'static str)> = None;
-    index.triangles_above(
-        q,
-        low,
-        under.radius + shift,
-        |r| envelope(r) + beat,
-        |id| {
-            let corners = mesh.triangles[id as usize].corners();
-            // The facet's highest corner at the facet's nearest: if that stays less than the depth to
-            // beat into the head, so does all of it.
-            let plane = corners.map(|p| frame.to_plane(p));
-            let (lo, hi) = (plane[0].min(plane[1]).min(plane[2]), plane[0].max(plane[1]).max(plane[2]));
-            let highest = corners.iter().map(|p| low - frame.depth(*p)).fold(f64::NEG_INFINITY, f64::max);
-            let to_beat = worst.map_or(beat, |(w, _)| w);
-            if highest <= envelope(q.clamp(lo, hi).distance(q)) + to_beat {
-                return;
+    for &Candidate { id, lo, hi, least_depth, most } in candidates {
+        let to_beat = worst.map_or(beat, |(w, _)| w);
+        if most <= to_beat {
+            break;
+        }
+        // The facet's highest corner at the facet's nearest in this sweep: if that stays less than
+        // the depth to beat into the head, so does all of it.
+        if low - least_depth <= envelope(q.clamp(lo, hi).distance(q)) + to_beat {
+            continue;
+        }
+        let corners = mesh.triangles[id as usize].corners();
+        let plane = corners.map(|p| frame.to_plane(p));
+        for p in samples(frame, &corners, &plane, q, under.cone_radius, under.radius, shift) {
+            let (depth, part) = above(p, frame.to_plane(p).distance(q));
+            if depth > worst.map_or(beat, |(w, _)| w) {
+                worst = Some((depth, part));
             }
-            for p in samples(frame, &corners, &plane, q, under.cone_radius, under.radius, shift) {
-                let (depth, part) = above(p, frame.to_plane(p).distance(q));
-                if depth > worst.map_or(beat, |(w, _)| w) {
-                    worst = Some((depth, part));
-                }
-            }
-        },
-    );
+        }
+    }
     worst
 }
 
@@ -285,8 +333,10 @@ mod tests {
         for run in &runs[0] {
             let tip = run.point + DVec3::Z * 0.2;
             let at_the_point = Sweep { tip, reach: 0.0, lowest_depth: frame.depth(tip) };
+            let (under, mut candidates) = (head.underside(), Vec::new());
+            gather(&index, &mesh, &frame, &under, at_the_point, GRACE_MM, &mut candidates);
             assert_eq!(
-                intrusion(&index, &mesh, &frame, &head.underside(), at_the_point, GRACE_MM),
+                deepest(&mesh, &frame, &under, at_the_point, GRACE_MM, &candidates),
                 None,
                 "clear at the points themselves"
             );
@@ -312,6 +362,50 @@ mod tests {
         assert_eq!("30,4,10,25".parse::<Head>().unwrap().cone_height, 4.0);
         assert!("45,5,2,20".parse::<Head>().is_err(), "a cylinder narrower than the cone's top");
         assert!("45,5".parse::<Head>().is_err());
+    }
+
+    proptest::proptest! {
+        /// A collision's refining sweeps, sharing the candidates gathered once for all of them,
+        /// find what asking the index afresh for each finds: over a bumpy floor with posts and a
+        /// ridge that reach into the head, along moves of any length, straight down and aslant.
+        #[test]
+        fn refining_with_shared_candidates_is_refining_each_sweep_afresh(
+            x in -6.0f64..6.0, y in -6.0f64..6.0, dx in -3.0f64..3.0, dy in -3.0f64..3.0,
+            lift in 0.0f64..2.0, slant in proptest::bool::ANY
+        ) {
+            use crate::mesh::Triangle;
+            use glam::Vec3;
+            let height = |x: f64, y: f64| {
+                let post = |cx: f64, cy: f64, h: f64| if (x - cx).abs() < 0.6 && (y - cy).abs() < 0.6 { h } else { 0.0 };
+                (0.3 * x).sin() + (0.4 * y).cos() + post(7.0, 2.0, 9.0) + post(-4.0, 8.0, 7.0) + (8.0 - (x + y).abs()).max(0.0)
+            };
+            let mut triangles = Vec::new();
+            let at = |i: i32, j: i32| Vec3::new(i as f32 * 0.5, j as f32 * 0.5, height(i as f64 * 0.5, j as f64 * 0.5) as f32);
+            for i in -40..40 {
+                for j in -40..40 {
+                    triangles.push(Triangle([at(i, j), at(i + 1, j), at(i + 1, j + 1)]));
+                    triangles.push(Triangle([at(i, j), at(i + 1, j + 1), at(i, j + 1)]));
+                }
+            }
+            let mesh = Mesh { triangles, degenerate_dropped: 0 };
+            let frame = Frame::new(if slant { DVec3::new(0.2, -0.1, -1.0) } else { DVec3::NEG_Z }).unwrap();
+            let index = PlanarIndex::build(&mesh, frame);
+            let under = Head::default().underside();
+            let on = |x: f64, y: f64| DVec3::new(x, y, height(x, y) + 0.2 + lift);
+            let tip = on(x, y);
+            let neighbours = [Some(on(x - dx, y - dy)), Some(on(x + dx, y + dy))];
+            let mut candidates = Vec::new();
+            let shared = refined(&index, &mesh, &frame, &under, tip, &neighbours, &mut candidates);
+            let mut afresh: Option<(f64, &'static str)> = None;
+            for sweep in refining_sweeps(&frame, tip, &neighbours) {
+                let beat = afresh.map_or(GRACE_MM, |w| w.0);
+                gather(&index, &mesh, &frame, &under, sweep, beat, &mut candidates);
+                if let Some(found) = deepest(&mesh, &frame, &under, sweep, beat, &candidates) {
+                    afresh = Some(found);
+                }
+            }
+            proptest::prop_assert_eq!(shared, afresh);
+        }
     }
 }
 
@@ -348,14 +442,15 @@ pub fn check(
     let checked: Vec<(f64, Option<Problem>)> = points
         .par_iter()
         .with_min_len(256)
-        .map(|&(run, point, hit)| {
+        .map_init(Vec::new, |candidates, &(run, point, hit)| {
             let tip = tip_of(hit);
             let neighbours =
                 [point.checked_sub(1), Some(point + 1)].map(|i| i.and_then(|i| runs[run].get(i)).map(tip_of));
             let slope = slope_deg(hit, frame);
             let whole = Sweep::halfway(frame, tip, neighbours.into_iter().flatten());
-            let intrusion = intrusion(index, mesh, frame, &under, whole, GRACE_MM)
-                .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours));
+            gather(index, mesh, frame, &under, whole, GRACE_MM, candidates);
+            let intrusion = deepest(mesh, frame, &under, whole, GRACE_MM, candidates)
+                .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours, candidates));
             let too_steep = slope > max_slope_deg + 1e-9;
             let problem = (intrusion.is_some() || too_steep).then_some(Problem {
                 run,
@@ -381,6 +476,11 @@ pub fn check(
 
 /// Where a point's whole sweep reported a collision: the worst of shorter sweeps along the moves
 /// to its neighbours (0.05 mm apart, up to halfway), whose bounds are tight to about 0.05 mm.
+///
+/// The index is asked once, into `candidates`, for one sweep that holds them all (the last of
+/// each way reaches a little past halfway), rather than for each: in the bench's dome, where most
+/// of a 100 mm Hilbert curve runs into the head, asking for each was 69% of the run's
+/// instructions.
 fn refined(
     index: &PlanarIndex,
     mesh: &Mesh,
@@ -388,23 +488,40 @@ fn refined(
     under: &Underside,
     tip: DVec3,
     neighbours: &[Option<DVec3>; 2],
+    candidates: &mut Vec<Candidate>,
 ) -> Option<(f64, &'static str)> {
-    const STEP: f64 = 0.05;
+    let sweeps = refining_sweeps(frame, tip, neighbours);
+    let q = frame.to_plane(tip);
+    // Widened by a nanometre, past any rounding of the sums that bound each sweep within it.
+    let all = sweeps.iter().fold(Sweep { tip, reach: 0.0, lowest_depth: frame.depth(tip) }, |all, s| Sweep {
+        tip,
+        reach: all.reach.max(frame.to_plane(s.tip).distance(q) + s.reach + 1e-6),
+        lowest_depth: all.lowest_depth.max(s.lowest_depth + 1e-6),
+    });
+    gather(index, mesh, frame, under, all, GRACE_MM, candidates);
     let mut worst: Option<(f64, &'static str)> = None;
+    for sweep in sweeps {
+        // Only a sweep that goes deeper than the worst so far changes the answer.
+        if let Some(found) = deepest(mesh, frame, under, sweep, worst.map_or(GRACE_MM, |w| w.0), candidates) {
+            worst = Some(found);
+        }
+    }
+    worst
+}
+
+/// The shorter sweeps along the moves from `tip` to its neighbours, 0.05 mm apart, up to halfway.
+fn refining_sweeps(frame: &Frame, tip: DVec3, neighbours: &[Option<DVec3>; 2]) -> Vec<Sweep> {
+    const STEP: f64 = 0.05;
+    let mut sweeps = Vec::new();
     for &n in neighbours.iter().flatten() {
         let half = frame.to_plane(tip).distance(frame.to_plane(n)) * 0.5;
         let steps = (half / STEP).ceil().max(1.0) as usize;
         let at = |k: usize| tip.lerp(n, 0.5 * k as f64 / steps as f64);
-        for k in 0..=steps {
-            let ends = [at(k.saturating_sub(1)), at(k + 1)];
-            let sweep = Sweep::halfway(frame, at(k), ends.into_iter());
-            // Only a sweep that goes deeper than the worst so far changes the answer.
-            if let Some(found) = intrusion(index, mesh, frame, under, sweep, worst.map_or(GRACE_MM, |w| w.0)) {
-                worst = Some(found);
-            }
-        }
+        sweeps.extend(
+            (0..=steps).map(|k| Sweep::halfway(frame, at(k), [at(k.saturating_sub(1)), at(k + 1)].into_iter())),
+        );
     }
-    worst
+    sweeps
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
