@@ -119,11 +119,11 @@ impl Sweep {
     }
 }
 
-/// Into `candidates`, the facets that may reach more than `beat` into the head at a position of
-/// `sweep` (those the index does not pass over whole regions of): also every facet that may
-/// reach more than `beat` at a position of any sweep within it, whose positions are among its
-/// own, for such a sweep's lowest tip is no lower and its reach, with its distance from this
-/// tip, no wider.
+/// Into `candidates`, deepest first, the facets that may reach more than `beat` into the head at
+/// some position of `sweep`: their highest corner above the head's lowest underside at their
+/// nearest, in the regions the index does not pass over whole. Every facet that may reach more
+/// than `beat` at a position of a sweep within this one is among them, for such a sweep's lowest
+/// tip is no lower, and its reach with its distance from this tip no wider.
 fn gather(
     index: &PlanarIndex,
     mesh: &Mesh,
