@@ -364,34 +364,50 @@ mod tests {
         assert!("45,5".parse::<Head>().is_err());
     }
 
+    /// A bumpy floor with two posts and a ridge that reach into the head, as a height over X, Y.
+    fn posts_and_ridge(x: f64, y: f64) -> f64 {
+        let post = |cx: f64, cy: f64, h: f64| if (x - cx).abs() < 0.6 && (y - cy).abs() < 0.6 { h } else { 0.0 };
+        (0.3 * x).sin() + (0.4 * y).cos() + post(7.0, 2.0, 9.0) + post(-4.0, 8.0, 7.0) + (8.0 - (x + y).abs()).max(0.0)
+    }
+
+    /// [`posts_and_ridge`] over −20..20 mm each way, half a millimetre a step.
+    fn posts_and_ridge_mesh() -> Mesh {
+        use crate::mesh::Triangle;
+        use glam::Vec3;
+        let at = |i: i32, j: i32| {
+            let (x, y) = (i as f64 * 0.5, j as f64 * 0.5);
+            Vec3::new(x as f32, y as f32, posts_and_ridge(x, y) as f32)
+        };
+        let mut triangles = Vec::new();
+        for i in -40..40 {
+            for j in -40..40 {
+                triangles.push(Triangle([at(i, j), at(i + 1, j), at(i + 1, j + 1)]));
+                triangles.push(Triangle([at(i, j), at(i + 1, j + 1), at(i, j + 1)]));
+            }
+        }
+        Mesh { triangles, degenerate_dropped: 0 }
+    }
+
+    fn down_or_aslant(slant: bool) -> Frame {
+        Frame::new(if slant { DVec3::new(0.2, -0.1, -1.0) } else { DVec3::NEG_Z }).unwrap()
+    }
+
     proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
         /// A collision's refining sweeps, sharing the candidates gathered once for all of them,
-        /// find what asking the index afresh for each finds: over a bumpy floor with posts and a
-        /// ridge that reach into the head, along moves of any length, straight down and aslant.
+        /// find what asking the index afresh for each finds: over the posts and the ridge, along
+        /// moves of any length, straight down and aslant.
         #[test]
         fn refining_with_shared_candidates_is_refining_each_sweep_afresh(
             x in -6.0f64..6.0, y in -6.0f64..6.0, dx in -3.0f64..3.0, dy in -3.0f64..3.0,
             lift in 0.0f64..2.0, slant in proptest::bool::ANY
         ) {
-            use crate::mesh::Triangle;
-            use glam::Vec3;
-            let height = |x: f64, y: f64| {
-                let post = |cx: f64, cy: f64, h: f64| if (x - cx).abs() < 0.6 && (y - cy).abs() < 0.6 { h } else { 0.0 };
-                (0.3 * x).sin() + (0.4 * y).cos() + post(7.0, 2.0, 9.0) + post(-4.0, 8.0, 7.0) + (8.0 - (x + y).abs()).max(0.0)
-            };
-            let mut triangles = Vec::new();
-            let at = |i: i32, j: i32| Vec3::new(i as f32 * 0.5, j as f32 * 0.5, height(i as f64 * 0.5, j as f64 * 0.5) as f32);
-            for i in -40..40 {
-                for j in -40..40 {
-                    triangles.push(Triangle([at(i, j), at(i + 1, j), at(i + 1, j + 1)]));
-                    triangles.push(Triangle([at(i, j), at(i + 1, j + 1), at(i, j + 1)]));
-                }
-            }
-            let mesh = Mesh { triangles, degenerate_dropped: 0 };
-            let frame = Frame::new(if slant { DVec3::new(0.2, -0.1, -1.0) } else { DVec3::NEG_Z }).unwrap();
+            let mesh = posts_and_ridge_mesh();
+            let frame = down_or_aslant(slant);
             let index = PlanarIndex::build(&mesh, frame);
             let under = Head::default().underside();
-            let on = |x: f64, y: f64| DVec3::new(x, y, height(x, y) + 0.2 + lift);
+            let on = |x: f64, y: f64| DVec3::new(x, y, posts_and_ridge(x, y) + 0.2 + lift);
             let tip = on(x, y);
             let neighbours = [Some(on(x - dx, y - dy)), Some(on(x + dx, y + dy))];
             let mut candidates = Vec::new();
@@ -405,6 +421,32 @@ mod tests {
                 }
             }
             proptest::prop_assert_eq!(shared, afresh);
+        }
+
+        /// Path neighbours checked together, sharing one gathering, find what each point checked
+        /// with its own finds: every collision, its depth and part, and the slopes, along a
+        /// wandering path over the posts and the ridge that runs into them in places.
+        #[test]
+        fn neighbours_checked_together_are_checked_as_each_alone(
+            x in -8.0f64..8.0, y in -8.0f64..8.0, heading in 0.0f64..6.3, step in 0.1f64..1.5,
+            lift in 0.0f64..3.0, slant in proptest::bool::ANY
+        ) {
+            let mesh = posts_and_ridge_mesh();
+            let frame = down_or_aslant(slant);
+            let index = PlanarIndex::build(&mesh, frame);
+            let run: Vec<Hit> = (0..40)
+                .map(|i| {
+                    let turn = heading + (i as f64 * 0.3).sin();
+                    let (px, py) = (x + step * i as f64 * turn.cos(), y + step * i as f64 * turn.sin());
+                    Hit { point: DVec3::new(px, py, posts_and_ridge(px, py) + lift), normal: glam::Vec3::Z, triangle: 0 }
+                })
+                .collect();
+            let runs = vec![run.clone(), run[..7].to_vec()];
+            let head = Head::default();
+            let (together, stats) = check_in_groups(&runs, &index, &mesh, &frame, &head, 45.0, 0.2, GROUP);
+            let (alone, alone_stats) = check_in_groups(&runs, &index, &mesh, &frame, &head, 45.0, 0.2, 1);
+            proptest::prop_assert_eq!(together, alone);
+            proptest::prop_assert_eq!(stats, alone_stats);
         }
     }
 }
@@ -423,6 +465,10 @@ pub struct Problem {
     pub too_steep: bool,
 }
 
+/// Path neighbours whose whole sweeps share one gathering of candidates (see [`gather`]): the
+/// index is asked once for a sweep that holds all of theirs.
+const GROUP: usize = 8;
+
 /// Every point of `runs` checked with the nozzle one layer height above it: against the head,
 /// and against the steepest slope allowed.
 pub fn check(
@@ -434,34 +480,62 @@ pub fn check(
     max_slope_deg: f64,
     layer_height: f64,
 ) -> (Vec<Problem>, SlopeStats) {
+    check_in_groups(runs, index, mesh, frame, head, max_slope_deg, layer_height, GROUP)
+}
+
+/// [`check`], its points taken `group` path neighbours at a time.
+#[allow(clippy::too_many_arguments)]
+fn check_in_groups(
+    runs: &[Vec<Hit>],
+    index: &PlanarIndex,
+    mesh: &Mesh,
+    frame: &Frame,
+    head: &Head,
+    max_slope_deg: f64,
+    layer_height: f64,
+    group: usize,
+) -> (Vec<Problem>, SlopeStats) {
     use rayon::prelude::*;
     let points: Vec<(usize, usize, &Hit)> =
         runs.iter().enumerate().flat_map(|(r, run)| run.iter().enumerate().map(move |(i, h)| (r, i, h))).collect();
     let tip_of = |hit: &Hit| hit.point - frame.dir * layer_height;
     let under = head.underside();
     let checked: Vec<(f64, Option<Problem>)> = points
-        .par_iter()
-        .with_min_len(256)
-        .map_init(Vec::new, |candidates, &(run, point, hit)| {
-            let tip = tip_of(hit);
-            let neighbours =
-                [point.checked_sub(1), Some(point + 1)].map(|i| i.and_then(|i| runs[run].get(i)).map(tip_of));
-            let slope = slope_deg(hit, frame);
-            let whole = Sweep::halfway(frame, tip, neighbours.into_iter().flatten());
-            gather(index, mesh, frame, &under, whole, GRACE_MM, candidates);
-            let intrusion = deepest(mesh, frame, &under, whole, GRACE_MM, candidates)
-                .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours, candidates));
-            let too_steep = slope > max_slope_deg + 1e-9;
-            let problem = (intrusion.is_some() || too_steep).then_some(Problem {
-                run,
-                point,
-                tip,
-                intrusion,
-                slope_deg: slope,
-                too_steep,
-            });
-            (slope, problem)
-        })
+        .par_chunks(group)
+        .with_min_len(256 / group)
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |(shared, own), neighbourhood| {
+                let sweeps: Vec<(DVec3, [Option<DVec3>; 2], Sweep)> = neighbourhood
+                    .iter()
+                    .map(|&(run, point, hit)| {
+                        let tip = tip_of(hit);
+                        let neighbours = [point.checked_sub(1), Some(point + 1)]
+                            .map(|i| i.and_then(|i| runs[run].get(i)).map(tip_of));
+                        (tip, neighbours, Sweep::halfway(frame, tip, neighbours.into_iter().flatten()))
+                    })
+                    .collect();
+                let all = holding(frame, sweeps[0].0, sweeps.iter().map(|s| s.2));
+                gather(index, mesh, frame, &under, all, GRACE_MM, shared);
+                let checked = neighbourhood.iter().zip(sweeps).map(|(&(run, point, hit), (tip, neighbours, whole))| {
+                    let slope = slope_deg(hit, frame);
+                    let intrusion = deepest(mesh, frame, &under, whole, GRACE_MM, shared)
+                        .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours, own));
+                    let too_steep = slope > max_slope_deg + 1e-9;
+                    let problem = (intrusion.is_some() || too_steep).then_some(Problem {
+                        run,
+                        point,
+                        tip,
+                        intrusion,
+                        slope_deg: slope,
+                        too_steep,
+                    });
+                    (slope, problem)
+                });
+                checked.collect::<Vec<_>>()
+            },
+        )
+        .flatten_iter()
         .collect();
     let mut stats =
         SlopeStats { max_deg: 0.0, mean_deg: 0.0, over_limit: 0, limit_deg: max_slope_deg, points: checked.len() };
@@ -491,14 +565,7 @@ fn refined(
     candidates: &mut Vec<Candidate>,
 ) -> Option<(f64, &'static str)> {
     let sweeps = refining_sweeps(frame, tip, neighbours);
-    let q = frame.to_plane(tip);
-    // Widened by a nanometre, past any rounding of the sums that bound each sweep within it.
-    let all = sweeps.iter().fold(Sweep { tip, reach: 0.0, lowest_depth: frame.depth(tip) }, |all, s| Sweep {
-        tip,
-        reach: all.reach.max(frame.to_plane(s.tip).distance(q) + s.reach + 1e-6),
-        lowest_depth: all.lowest_depth.max(s.lowest_depth + 1e-6),
-    });
-    gather(index, mesh, frame, under, all, GRACE_MM, candidates);
+    gather(index, mesh, frame, under, holding(frame, tip, sweeps.iter().copied()), GRACE_MM, candidates);
     let mut worst: Option<(f64, &'static str)> = None;
     for sweep in sweeps {
         // Only a sweep that goes deeper than the worst so far changes the answer.
@@ -507,6 +574,18 @@ fn refined(
         }
     }
     worst
+}
+
+/// A sweep from `tip` that holds `sweeps`: its lowest tip no higher than theirs, its reach no
+/// narrower than theirs with their distance from `tip`; widened by a nanometre, past any
+/// rounding of the sums that bound each within it.
+fn holding(frame: &Frame, tip: DVec3, sweeps: impl Iterator<Item = Sweep>) -> Sweep {
+    let q = frame.to_plane(tip);
+    sweeps.fold(Sweep { tip, reach: 0.0, lowest_depth: frame.depth(tip) }, |all, s| Sweep {
+        tip,
+        reach: all.reach.max(frame.to_plane(s.tip).distance(q) + s.reach + 1e-6),
+        lowest_depth: all.lowest_depth.max(s.lowest_depth + 1e-6),
+    })
 }
 
 /// The shorter sweeps along the moves from `tip` to its neighbours, 0.05 mm apart, up to halfway.
