@@ -466,8 +466,10 @@ pub struct Problem {
 }
 
 /// Path neighbours whose whole sweeps share one gathering of candidates (see [`gather`]): the
-/// index is asked once for a sweep that holds all of theirs.
-const GROUP: usize = 8;
+/// index is asked once for a sweep that holds all of theirs. Under an order-6 Hilbert curve over
+/// the example, 169.8 million instructions a run alone, 147.0 in fours, 143.3 in eights, 141.1 in
+/// sixteens and 141.8 in thirty-twos.
+const GROUP: usize = 16;
 
 /// Every point of `runs` checked with the nozzle one layer height above it: against the head,
 /// and against the steepest slope allowed.
