@@ -81,6 +81,12 @@ impl Underside {
         }
     }
 
+    /// The underside taken `shift` narrower, at plane distance r from the axis: below both the
+    /// near and the far check of a sweep that reaches `shift`, and not decreasing, for pruning.
+    fn envelope(&self, shift: f64, r: f64) -> f64 {
+        self.floor((r - shift).max(0.0))
+    }
+
     fn part(&self, r: f64) -> &'static str {
         if r <= self.cone_radius { "cone" } else { "cylinder" }
     }
@@ -135,7 +141,7 @@ fn gather(
 ) {
     candidates.clear();
     let shift = sweep.reach;
-    let envelope = |r: f64| under.floor((r - shift).max(0.0));
+    let envelope = |r: f64| under.envelope(shift, r);
     let q = frame.to_plane(sweep.tip);
     let low = sweep.lowest_depth;
     index.triangles_above(
@@ -197,8 +203,6 @@ fn deepest(
     let q = frame.to_plane(sweep.tip);
     let tip_depth = frame.depth(sweep.tip);
     let (low, shift) = (sweep.lowest_depth, sweep.reach);
-    // Below both underside the near and the far check use, and not decreasing: for pruning.
-    let envelope = |r: f64| under.floor((r - shift).max(0.0));
     let above = |p: DVec3, r: f64| {
         if r > NEAR_AXIS + shift {
             (low - frame.depth(p) - under.floor(r - shift), under.part(r - shift))
@@ -214,7 +218,7 @@ fn deepest(
         }
         // The facet's highest corner at the facet's nearest in this sweep: if that stays less than
         // the depth to beat into the head, so does all of it.
-        if low - least_depth <= envelope(q.clamp(lo, hi).distance(q)) + to_beat {
+        if low - least_depth <= under.envelope(shift, q.clamp(lo, hi).distance(q)) + to_beat {
             continue;
         }
         let corners = mesh.triangles[id as usize].corners();
