@@ -3,10 +3,17 @@
 /// A hint to bring `value`'s cache line in; it never faults, and changes nothing but timing.
 #[inline]
 pub(crate) fn prefetch<T>(value: &T) {
+    prefetch_at(value);
+}
+
+/// [`prefetch`] for an address that need not hold a value: a prefetch reads nothing and cannot
+/// fault, so one worked out past the end of a slice, skipping its bounds check, is harmless.
+#[inline]
+pub(crate) fn prefetch_at<T>(address: *const T) {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch reads nothing and cannot fault; the address is a live reference's.
+    // SAFETY: a prefetch reads nothing and cannot fault, whatever the address.
     unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((value as *const T).cast());
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(address.cast());
     }
 }
 

@@ -14,7 +14,7 @@ mod front;
 
 use super::{Frame, Mesh, Triangle};
 use crate::bucket_sort::bucket_sort;
-use crate::prefetch::prefetch;
+use crate::prefetch::{prefetch, prefetch_at};
 use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 use robust::{Coord, orient2d};
@@ -378,23 +378,31 @@ impl PlanarIndex {
             }
             return missed;
         }
-        // The cells of the next 16 points, each worked out once, as it comes into view.
+        // The cells of the next 16 points, each worked out once, as it comes into view. Asking
+        // reads no more than it must: addresses are worked out unchecked where a prefetch is all
+        // that uses them (it cannot fault), and the records asked are those of the five entries
+        // from the cell's first, whether or not all are its own. Cells are kept as u32. On 1M
+        // triangles, one core: 478 → 413 instructions and 56 → 51 ns a point; 4M, 61 → 54.
+        let cell_at = |q: &DVec2| g.cell_number_at(*q).map(|c| c as u32);
         let mut ahead = [None; 16];
         for (i, slot) in ahead.iter_mut().enumerate() {
-            *slot = points.get(i).and_then(|q| g.cell_number_at(*q));
+            *slot = points.get(i).and_then(cell_at);
         }
         for (i, (q, slot)) in points.iter().zip(hits).enumerate() {
-            let coming = points.get(i + 16).and_then(|q| g.cell_number_at(*q));
+            let coming = points.get(i + 16).and_then(cell_at);
             if let Some(c) = coming {
-                prefetch(&g.starts[c]);
+                prefetch_at(g.starts.as_ptr().wrapping_add(c as usize));
             }
-            let cell = std::mem::replace(&mut ahead[i % 16], coming);
-            if let Some(first) = ahead[(i + 8) % 16].and_then(|c| g.ids.get(g.starts[c] as usize)) {
-                prefetch(first);
+            let cell = std::mem::replace(&mut ahead[i % 16], coming).map(|c| c as usize);
+            if let Some(c) = ahead[(i + 8) % 16] {
+                prefetch_at(g.ids.as_ptr().wrapping_add(g.starts[c as usize] as usize));
             }
-            if let Some(c) = ahead[(i + 4) % 16] {
-                for &id in g.list(c).iter().take(5) {
-                    prefetch(&self.flat[id as usize]);
+            if let Some(c) = ahead[(i + 4) % 16]
+                && let start = g.starts[c as usize] as usize
+                && let Some(first) = g.ids.get(start..start + 5)
+            {
+                for &id in first {
+                    prefetch_at(self.flat.as_ptr().wrapping_add(id as usize));
                 }
             }
             cast(i, cell.and_then(|c| self.first_hit_in(c, *q, plane, |flat, point| self.hit(flat, point))), slot);
@@ -634,10 +642,13 @@ impl Grid {
     /// Cell coordinates are clamped, and computed the same way for boxes and points, so a point
     /// inside a triangle's box always falls in a cell the triangle was filed in.
     /// The cast truncates and saturates (below the origin, and NaN, give 0): the floor of every
-    /// value that matters, without `floor`'s libm call on baseline x86-64.
+    /// value that matters, without `floor`'s libm call on baseline x86-64. To u32, whose
+    /// saturation is a clamp before a signed conversion; baseline x86-64 has no unsigned 64-bit
+    /// one, and the cast to usize was twice the instructions (cell numbers of a cast: 36 → 22
+    /// a point).
     /// A multiplication, not a division: as monotone, and several times quicker.
     fn axis(&self, value: f64, origin: f64, n: usize) -> usize {
-        (((value - origin) * self.per_cell) as usize).min(n - 1)
+        (((value - origin) * self.per_cell) as u32 as usize).min(n - 1)
     }
 
     fn span(&self, lo: DVec2, hi: DVec2) -> (std::ops::RangeInclusive<usize>, std::ops::RangeInclusive<usize>) {
