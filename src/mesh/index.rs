@@ -11,15 +11,17 @@
 //! BVH ray tracers with floating-point slab and edge tests get wrong on grid-aligned patterns.
 
 mod front;
+mod order;
 
 use super::{Frame, Mesh, Triangle};
 use crate::bucket_sort::bucket_sort;
-use crate::prefetch::{prefetch, prefetch_at};
+use crate::prefetch::prefetch_at;
 use glam::{DVec2, DVec3, Vec3};
+use order::{Order, for_each_cell};
 use rayon::prelude::*;
 use robust::{Coord, orient2d};
 use std::mem::MaybeUninit;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 
 /// Where a ray met the mesh: a small named struct rather than a tuple.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,7 +87,7 @@ struct Grid {
     per_cell: f64,
     nx: usize,
     ny: usize,
-    /// Cell c holds the triangles `ids[starts[c]..starts[c + 1]]`, least deep first. Cells are
+    /// Cell c holds the triangles `ids[starts[c]..starts[c + 1]]`, in the order of [`order`]. Cells are
     /// numbered by tiles of 8 × 8, tile after tile, so that neighbours in both directions are near
     /// in memory.
     starts: Vec<u32>,
@@ -271,7 +273,9 @@ impl PlanarIndex {
         let mut best: Option<(f64, &Flat, DVec3)> = None;
         for &id in self.grid.list(cell) {
             let flat = &self.flat[id as usize];
-            if best.is_some_and(|(d, _, _)| f64::from(flat.min_depth) > d) {
+            // Records in front come first, in no order of depth: the search stops only among the
+            // rest, least deep first (see [`order`]).
+            if !flat.front && best.is_some_and(|(d, _, _)| f64::from(flat.min_depth) > d) {
                 break;
             }
             let Some(met) = point_on(flat, q, plane) else { continue };
@@ -531,8 +535,8 @@ impl Grid {
         }
     }
 
-    /// Files every record in each cell its box touches, least deep first, and marks those in
-    /// front.
+    /// Files every record in each cell its box touches, in the order of [`order`], and marks
+    /// those in front.
     fn file(&mut self, flat: &mut [Flat], reach: &[front::Reach], plane: impl ToPlane + Sync) {
         let cells = self.nx * self.ny;
         let grid = &*self;
@@ -546,55 +550,38 @@ impl Grid {
                 x.clone().map(move |cx| row + grid.column_part(cx))
             })
         });
-        // Cells sort on both cores, a group of cells at a time (a slice for each cell would take
-        // 16 bytes a cell: on 10M triangles, 160 MB at the peak).
-        const GROUP: usize = 4096;
-        let mut rest: &mut [u32] = &mut ids;
-        let mut groups: Vec<(usize, &mut [u32])> = Vec::with_capacity(cells.div_ceil(GROUP));
-        for first in (0..cells).step_by(GROUP) {
-            let end = (first + GROUP).min(cells);
-            let (group, tail) = rest.split_at_mut((counts[end] - counts[first]) as usize);
-            groups.push((first, group));
-            rest = tail;
-        }
         let records = &*flat;
         let in_front: Vec<AtomicBool> = records.iter().map(|r| AtomicBool::new(r.winding != 0)).collect();
-        groups.into_par_iter().for_each(|(first, group)| {
-            let (mut keys, mut screen) = (Vec::new(), front::Screen::default());
-            let base = counts[first];
-            for c in first..(first + GROUP).min(cells) {
-                let cell = &mut group[(counts[c] - base) as usize..(counts[c + 1] - base) as usize];
-                // Each record's sort key read once, rather than at every comparison.
-                keys.clear();
-                keys.extend(cell.iter().map(|&id| records[id as usize].depth_order(id)));
-                keys.sort_unstable();
-                for (slot, key) in cell.iter_mut().zip(&keys) {
-                    *slot = *key as u32;
-                }
-                let position = grid.position(c);
-                screen.cell(cell, position, records, reach, plane, &in_front);
+        let init = || (Order::default(), front::Screen::default());
+        let filed = for_each_cell(&mut ids, &counts, init, |(order, screen), c, cell| {
+            order.by_depth(cell, records);
+            let position = grid.position(c);
+            let group = screen.cell(cell, position, records, reach, plane, &in_front);
+            let highest = cell.first().map_or(f32::INFINITY, |&id| records[id as usize].min_depth);
+            let in_front_yet = |id: u32| in_front[id as usize].load(Relaxed);
+            (highest, order.front_first(&mut cell[..group], grid.middle(position), records, plane, in_front_yet))
+        });
+        let in_front: Vec<bool> = in_front.into_iter().map(AtomicBool::into_inner).collect();
+        // The cells where a record put among the first was hidden, as a later cell found.
+        for_each_cell(&mut ids, &counts, Order::default, |order, c, cell| {
+            if !cell[..filed[c].1].iter().all(|&id| in_front[id as usize]) {
+                order.by_depth(cell, records);
+                order.front_first(cell, grid.middle(grid.position(c)), records, plane, |id| in_front[id as usize]);
             }
         });
-        flat.par_iter_mut().zip(in_front).for_each(|(r, front)| r.front = front.into_inner());
+        flat.par_iter_mut().zip(in_front).for_each(|(r, front)| r.front = front);
         self.starts = counts;
         self.ids = ids;
-        self.build_pyramid(flat);
+        let highest: Vec<f32> = filed.into_iter().map(|(highest, _)| highest).collect();
+        self.build_pyramid(&highest);
     }
 
-    fn build_pyramid(&mut self, flat: &[Flat]) {
+    /// The pyramid over the least depth of each cell, `highest` in the cells' numbering.
+    fn build_pyramid(&mut self, highest: &[f32]) {
         let mut level = Level { nx: self.nx, ny: self.ny, span: 1, min_depth: vec![f32::INFINITY; self.nx * self.ny] };
-        // Cells in the order they are stored, whose first records then come nearly in order,
-        // each asked from memory a few cells ahead (rather than row by row, across the tiles).
-        let cells = self.nx * self.ny;
-        for c in 0..cells {
-            if let Some(&ahead) = self.ids.get(self.starts[(c + 8).min(cells)] as usize) {
-                prefetch(&flat[ahead as usize]);
-            }
-            // Sorted least deep first: the first entry is the cell's highest.
-            if let Some(&id) = self.list(c).first() {
-                let (cx, cy) = self.position(c);
-                level.min_depth[cy * self.nx + cx] = flat[id as usize].min_depth;
-            }
+        for (c, &depth) in highest.iter().enumerate() {
+            let (cx, cy) = self.position(c);
+            level.min_depth[cy * self.nx + cx] = depth;
         }
         loop {
             let (nx, ny) = (level.nx.div_ceil(2), level.ny.div_ceil(2));
@@ -615,6 +602,11 @@ impl Grid {
         }
     }
 
+    /// The middle of the cell at column and row `position`.
+    fn middle(&self, (cx, cy): (usize, usize)) -> DVec2 {
+        self.origin + (DVec2::new(cx as f64, cy as f64) + 0.5) * self.cell
+    }
+
     /// Tile by tile, row-major inside a tile.
     fn index(&self, cx: usize, cy: usize) -> usize {
         self.row_part(cy) + self.column_part(cx)
@@ -632,11 +624,13 @@ impl Grid {
         (cx / TILE) * TILE * TILE + cx % TILE
     }
 
-    /// The cell numbered `c`: the inverse of [`Grid::index`].
+    /// The cell numbered `c`: the inverse of [`Grid::index`]. In u32, whose division is the
+    /// quicker (there are at most 8192² cells): the build finds every cell's position.
     fn position(&self, c: usize) -> (usize, usize) {
-        let (tile, inside) = (c / (TILE * TILE), c % (TILE * TILE));
-        let tiles_x = self.nx / TILE;
-        ((tile % tiles_x) * TILE + inside % TILE, (tile / tiles_x) * TILE + inside / TILE)
+        let (tile, inside) = ((c / (TILE * TILE)) as u32, c % (TILE * TILE));
+        let tiles_x = (self.nx / TILE) as u32;
+        let (column, row) = ((tile % tiles_x) as usize, (tile / tiles_x) as usize);
+        (column * TILE + inside % TILE, row * TILE + inside / TILE)
     }
 
     /// Cell coordinates are clamped, and computed the same way for boxes and points, so a point
@@ -963,6 +957,41 @@ mod tests {
         };
         let all = index.flat.iter().filter_map(|f| met(f).map(|m| (index.frame.depth(m.point), f.triangle, m.point)));
         all.min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))).map(|(_, t, p)| (t, p))
+    }
+
+    /// What a query relies on: each cell lists its records in front first, nearest its middle
+    /// first, and then the rest least deep first (here on a mesh where some cells hold records
+    /// that are hidden, and some records are hidden in one cell by what lies over them in another).
+    #[test]
+    fn a_cell_lists_its_records_in_front_first_and_the_rest_least_deep_first() {
+        for (dx, dy) in [(0.0, 0.0), (0.3, -0.2)] {
+            let (index, _) = overlapping(dx, dy);
+            let g = &index.grid;
+            let (mut mixed, mut sorted_fronts) = (0, 0);
+            for c in 0..g.nx * g.ny {
+                let records: Vec<&Flat> = g.list(c).iter().map(|&id| &index.flat[id as usize]).collect();
+                let fronts = records.iter().take_while(|r| r.front).count();
+                assert!(
+                    records[fronts..].iter().all(|r| !r.front),
+                    "cell {c}: a record in front after one that is not"
+                );
+                let rest: Vec<u64> =
+                    g.list(c)[fronts..].iter().map(|&id| index.flat[id as usize].depth_order(id)).collect();
+                assert!(rest.is_sorted(), "cell {c}: the records not in front are not least deep first");
+                let middle = g.middle(g.position(c));
+                let away: Vec<f64> = records[..fronts]
+                    .iter()
+                    .map(|r| {
+                        let [a, b, c] = r.facet.corners().map(|p| index.frame.to_plane(p));
+                        (a + b + c).distance(middle * 3.0)
+                    })
+                    .collect();
+                assert!(away.windows(2).all(|w| w[0] <= w[1] * (1.0 + 1e-5)), "cell {c}: {away:?}");
+                mixed += usize::from(fronts > 0 && fronts < records.len());
+                sorted_fronts += usize::from(fronts > 1);
+            }
+            assert!(mixed > 10 && sorted_fronts > 10, "{mixed} {sorted_fronts}");
+        }
     }
 
     proptest! {

@@ -7,7 +7,7 @@
 //! as seen along the rays, lies wholly behind it. A point strictly inside such a facet then lies
 //! in no other facet at that depth or less: its hit is the one the whole search would find, and
 //! the query stops there. A point on an edge goes on as before, so ties still go to the lower
-//! triangle.
+//! triangle. (A cell now lists its records in front first: see [`super::order`].)
 
 use super::{Flat, ToPlane, plane_box};
 use glam::DVec2;
@@ -54,7 +54,8 @@ impl Screen {
     /// The cell's records up to the first that lies wholly behind all before it are its front
     /// group; the rest may be hidden by it. Within the group, each pair whose boxes overlap is
     /// screened in the one cell where that overlap starts (both are filed there), and a pair that
-    /// may share an interior point is not in front.
+    /// may share an interior point is not in front. Returns how many of the cell's first records
+    /// may still be in front: the group, or none where it is too big to screen.
     pub fn cell(
         &mut self,
         ids: &[u32],
@@ -63,7 +64,7 @@ impl Screen {
         reach: &[Reach],
         plane: impl ToPlane,
         in_front: &[AtomicBool],
-    ) {
+    ) -> usize {
         // A pair's overlap starts here when one of them starts in this column and one in this
         // row: records starting in both pair with every other, those starting in the column
         // alone with those starting in the row alone, and no other pair is this cell's. Each
@@ -98,11 +99,11 @@ impl Screen {
             in_front[id as usize].store(false, Relaxed);
         }
         if behind == 0 {
-            return;
+            return 0;
         }
         let ids = &ids[..group];
         if both.is_empty() && (column.is_empty() || row.is_empty()) {
-            return;
+            return group;
         }
         seen.clear();
         seen.extend(ids.iter().map(|&id| {
@@ -121,6 +122,7 @@ impl Screen {
                 screen_pair(seen, ids, in_front, i, j);
             }
         }
+        group
     }
 }
 
