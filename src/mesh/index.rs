@@ -559,12 +559,13 @@ impl Grid {
             let group = screen.cell(cell, position, records, reach, plane, &in_front);
             let highest = cell.first().map_or(f32::INFINITY, |&id| records[id as usize].min_depth);
             let in_front_yet = |id: u32| in_front[id as usize].load(Relaxed);
-            (highest, order.front_first(&mut cell[..group], grid.middle(position), records, plane, in_front_yet))
+            let fronts = order.front_first(&mut cell[..group], grid.middle(position), records, plane, in_front_yet);
+            (highest, fronts as u32)
         });
         let in_front: Vec<bool> = in_front.into_iter().map(AtomicBool::into_inner).collect();
         // The cells where a record put among the first was hidden, as a later cell found.
         for_each_cell(&mut ids, &counts, Order::default, |order, c, cell| {
-            if !cell[..filed[c].1].iter().all(|&id| in_front[id as usize]) {
+            if !cell[..filed[c].1 as usize].iter().all(|&id| in_front[id as usize]) {
                 order.by_depth(cell, records);
                 order.front_first(cell, grid.middle(grid.position(c)), records, plane, |id| in_front[id as usize]);
             }

@@ -77,7 +77,7 @@ impl Order {
 /// on both cores, a group of cells at a time (a slice for each cell would take 16 bytes a cell:
 /// on 10M triangles, 160 MB at the peak), with work lists that `init` makes for each group;
 /// returns what it returns for each cell, in their order.
-pub(super) fn for_each_cell<S, R: Send>(
+pub(super) fn for_each_cell<S, R: Default + Clone + Send>(
     ids: &mut [u32],
     starts: &[u32],
     init: impl Fn() -> S + Sync,
@@ -93,14 +93,13 @@ pub(super) fn for_each_cell<S, R: Send>(
         groups.push((first, group));
         rest = tail;
     }
-    groups
-        .into_par_iter()
-        .flat_map_iter(|(first, group)| {
-            let mut state = init();
-            let base = starts[first];
-            (first..(first + GROUP).min(cells))
-                .map(|c| each(&mut state, c, &mut group[(starts[c] - base) as usize..(starts[c + 1] - base) as usize]))
-                .collect::<Vec<R>>()
-        })
-        .collect()
+    let mut results = vec![R::default(); cells];
+    results.par_chunks_mut(GROUP).zip(groups).for_each(|(results, (first, group))| {
+        let mut state = init();
+        let base = starts[first];
+        for (result, c) in results.iter_mut().zip(first..) {
+            *result = each(&mut state, c, &mut group[(starts[c] - base) as usize..(starts[c + 1] - base) as usize]);
+        }
+    });
+    results
 }
