@@ -234,7 +234,8 @@ impl PlanarIndex {
                 let (x, y) = grid.span(extent.lo, extent.hi);
                 let start = [*x.start(), *y.start()].map(|c| c as u16);
                 let end = [*x.end(), *y.end()].map(|c| c as u16);
-                (record, front::Reach { max_depth: extent.max_depth, start, end })
+                let depth_bits = record.depth_bits();
+                (record, front::Reach { max_depth: extent.max_depth, start, end, depth_bits })
             })
             .unzip_into_vecs(&mut flat, &mut reach);
         drop(order);
@@ -554,7 +555,7 @@ impl Grid {
         let in_front: Vec<AtomicBool> = records.iter().map(|r| AtomicBool::new(r.winding != 0)).collect();
         let init = || (Order::default(), front::Screen::default());
         let filed = for_each_cell(&mut ids, &counts, init, |(order, screen), c, cell| {
-            order.by_depth(cell, records);
+            order.by_depth(cell, reach);
             let position = grid.position(c);
             let group = screen.cell(cell, position, records, reach, plane, &in_front);
             let highest = cell.first().map_or(f32::INFINITY, |&id| records[id as usize].min_depth);
@@ -566,7 +567,7 @@ impl Grid {
         // The cells where a record put among the first was hidden, as a later cell found.
         for_each_cell(&mut ids, &counts, Order::default, |order, c, cell| {
             if !cell[..filed[c].1 as usize].iter().all(|&id| in_front[id as usize]) {
-                order.by_depth(cell, records);
+                order.by_depth(cell, reach);
                 order.front_first(cell, grid.middle(grid.position(c)), records, plane, |id| in_front[id as usize]);
             }
         });
@@ -721,13 +722,10 @@ struct Extent {
 }
 
 impl Flat {
-    /// The record's place in a cell, least deep first and on a tie the lower record `id` (its
-    /// own) first, as one number whose low half is the id.
-    fn depth_order(&self, id: u32) -> u64 {
-        // f32's total order (as `total_cmp`), on unsigned bits.
+    /// Its least depth as unsigned bits that order as f32's total order does (as `total_cmp`).
+    fn depth_bits(&self) -> u32 {
         let bits = self.min_depth.to_bits() as i32;
-        let ordered = (bits ^ (((bits >> 31) as u32) >> 1) as i32) as u32 ^ (1 << 31);
-        (u64::from(ordered) << 32) | u64::from(id)
+        (bits ^ (((bits >> 31) as u32) >> 1) as i32) as u32 ^ (1 << 31)
     }
 
     /// The record, and what the build needs of it besides.
@@ -976,8 +974,8 @@ mod tests {
                     records[fronts..].iter().all(|r| !r.front),
                     "cell {c}: a record in front after one that is not"
                 );
-                let rest: Vec<u64> =
-                    g.list(c)[fronts..].iter().map(|&id| index.flat[id as usize].depth_order(id)).collect();
+                let rest: Vec<(u32, u32)> =
+                    g.list(c)[fronts..].iter().map(|&id| (index.flat[id as usize].depth_bits(), id)).collect();
                 assert!(rest.is_sorted(), "cell {c}: the records not in front are not least deep first");
                 let middle = g.middle(g.position(c));
                 let away: Vec<f64> = records[..fronts]

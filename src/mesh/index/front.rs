@@ -27,6 +27,8 @@ pub(super) struct Reach {
     /// most 8192 a side).
     pub start: [u16; 2],
     pub end: [u16; 2],
+    /// Its least depth, as the bits that sort it (see [`Flat::depth_bits`]).
+    pub depth_bits: u32,
 }
 
 /// Screens cells one after another, keeping its work lists from cell to cell.

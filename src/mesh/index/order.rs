@@ -13,7 +13,7 @@
 //! none), so a cell's order depends only on the final marks, however the cells were shared out
 //! between the cores.
 
-use super::{Flat, ToPlane};
+use super::{Flat, ToPlane, front::Reach};
 use glam::DVec2;
 use rayon::prelude::*;
 
@@ -26,11 +26,13 @@ pub(super) struct Order {
 }
 
 impl Order {
-    /// Sorts `cell` least deep first.
-    pub fn by_depth(&mut self, cell: &mut [u32], records: &[Flat]) {
+    /// Sorts `cell` least deep first, and on a tie the lower record first, from each record's
+    /// `reach`: the bits of depth kept there are a quarter of the memory of the records
+    /// themselves, which would otherwise be read for every record of every cell.
+    pub fn by_depth(&mut self, cell: &mut [u32], reach: &[Reach]) {
         // Each record's sort key read once, rather than at every comparison.
         self.keys.clear();
-        self.keys.extend(cell.iter().map(|&id| records[id as usize].depth_order(id)));
+        self.keys.extend(cell.iter().map(|&id| (u64::from(reach[id as usize].depth_bits) << 32) | u64::from(id)));
         self.keys.sort_unstable();
         for (slot, key) in cell.iter_mut().zip(&self.keys) {
             *slot = *key as u32;
