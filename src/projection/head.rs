@@ -426,32 +426,6 @@ mod tests {
             }
             proptest::prop_assert_eq!(shared, afresh);
         }
-
-        /// Path neighbours checked together, sharing one gathering, find what each point checked
-        /// with its own finds: every collision, its depth and part, and the slopes, along a
-        /// wandering path over the posts and the ridge that runs into them in places.
-        #[test]
-        fn neighbours_checked_together_are_checked_as_each_alone(
-            x in -8.0f64..8.0, y in -8.0f64..8.0, heading in 0.0f64..6.3, step in 0.1f64..1.5,
-            lift in 0.0f64..3.0, slant in proptest::bool::ANY
-        ) {
-            let mesh = posts_and_ridge_mesh();
-            let frame = down_or_aslant(slant);
-            let index = PlanarIndex::build(&mesh, frame);
-            let run: Vec<Hit> = (0..40)
-                .map(|i| {
-                    let turn = heading + (i as f64 * 0.3).sin();
-                    let (px, py) = (x + step * i as f64 * turn.cos(), y + step * i as f64 * turn.sin());
-                    Hit { point: DVec3::new(px, py, posts_and_ridge(px, py) + lift), normal: glam::Vec3::Z, triangle: 0 }
-                })
-                .collect();
-            let runs = vec![run.clone(), run[..7].to_vec()];
-            let head = Head::default();
-            let (together, stats) = check_in_groups(&runs, &index, &mesh, &frame, &head, 45.0, 0.2, GROUP);
-            let (alone, alone_stats) = check_in_groups(&runs, &index, &mesh, &frame, &head, 45.0, 0.2, 1);
-            proptest::prop_assert_eq!(together, alone);
-            proptest::prop_assert_eq!(stats, alone_stats);
-        }
     }
 }
 
@@ -469,14 +443,13 @@ pub struct Problem {
     pub too_steep: bool,
 }
 
-/// Path neighbours whose whole sweeps share one gathering of candidates (see [`gather`]): the
-/// index is asked once for a sweep that holds all of theirs. Under an order-6 Hilbert curve over
-/// the example, 169.8 million instructions a run alone, 147.0 in fours, 143.3 in eights, 141.1 in
-/// sixteens and 141.8 in thirty-twos.
-const GROUP: usize = 16;
-
 /// Every point of `runs` checked with the nozzle one layer height above it: against the head,
-/// and against the steepest slope allowed.
+/// and against the steepest slope allowed. Each point gathers its own candidates: sharing one
+/// gathering among sixteen path neighbours (for a sweep holding all their sweeps) ran fewer
+/// instructions on coarse meshes (the example under an order-6 Hilbert curve 169.8 → 141.1
+/// million), but the shared sweep reaches as far as the neighbours spread, many times a point's
+/// own reach, and on fine meshes it gathered far more facets: a 256-point pattern over a
+/// 10M-triangle saddle took 3.3 s in its head checks, against 0.75 in fours and 0.003 alone.
 pub fn check(
     runs: &[Vec<Hit>],
     index: &PlanarIndex,
@@ -486,62 +459,34 @@ pub fn check(
     max_slope_deg: f64,
     layer_height: f64,
 ) -> (Vec<Problem>, SlopeStats) {
-    check_in_groups(runs, index, mesh, frame, head, max_slope_deg, layer_height, GROUP)
-}
-
-/// [`check`], its points taken `group` path neighbours at a time.
-#[allow(clippy::too_many_arguments)]
-fn check_in_groups(
-    runs: &[Vec<Hit>],
-    index: &PlanarIndex,
-    mesh: &Mesh,
-    frame: &Frame,
-    head: &Head,
-    max_slope_deg: f64,
-    layer_height: f64,
-    group: usize,
-) -> (Vec<Problem>, SlopeStats) {
     use rayon::prelude::*;
     let points: Vec<(usize, usize, &Hit)> =
         runs.iter().enumerate().flat_map(|(r, run)| run.iter().enumerate().map(move |(i, h)| (r, i, h))).collect();
     let tip_of = |hit: &Hit| hit.point - frame.dir * layer_height;
     let under = head.underside();
     let checked: Vec<(f64, Option<Problem>)> = points
-        .par_chunks(group)
-        .with_min_len(256 / group)
-        .map_init(
-            || (Vec::new(), Vec::new()),
-            |(shared, own), neighbourhood| {
-                let sweeps: Vec<(DVec3, [Option<DVec3>; 2], Sweep)> = neighbourhood
-                    .iter()
-                    .map(|&(run, point, hit)| {
-                        let tip = tip_of(hit);
-                        let neighbours = [point.checked_sub(1), Some(point + 1)]
-                            .map(|i| i.and_then(|i| runs[run].get(i)).map(tip_of));
-                        (tip, neighbours, Sweep::halfway(frame, tip, neighbours.into_iter().flatten()))
-                    })
-                    .collect();
-                let all = holding(frame, sweeps[0].0, sweeps.iter().map(|s| s.2));
-                gather(index, mesh, frame, &under, all, GRACE_MM, shared);
-                let checked = neighbourhood.iter().zip(sweeps).map(|(&(run, point, hit), (tip, neighbours, whole))| {
-                    let slope = slope_deg(hit, frame);
-                    let intrusion = deepest(mesh, frame, &under, whole, GRACE_MM, shared)
-                        .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours, own));
-                    let too_steep = slope > max_slope_deg + 1e-9;
-                    let problem = (intrusion.is_some() || too_steep).then_some(Problem {
-                        run,
-                        point,
-                        tip,
-                        intrusion,
-                        slope_deg: slope,
-                        too_steep,
-                    });
-                    (slope, problem)
-                });
-                checked.collect::<Vec<_>>()
-            },
-        )
-        .flatten_iter()
+        .par_iter()
+        .with_min_len(256)
+        .map_init(Vec::new, |candidates, &(run, point, hit)| {
+            let tip = tip_of(hit);
+            let neighbours =
+                [point.checked_sub(1), Some(point + 1)].map(|i| i.and_then(|i| runs[run].get(i)).map(tip_of));
+            let slope = slope_deg(hit, frame);
+            let whole = Sweep::halfway(frame, tip, neighbours.into_iter().flatten());
+            gather(index, mesh, frame, &under, whole, GRACE_MM, candidates);
+            let intrusion = deepest(mesh, frame, &under, whole, GRACE_MM, candidates)
+                .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours, candidates));
+            let too_steep = slope > max_slope_deg + 1e-9;
+            let problem = (intrusion.is_some() || too_steep).then_some(Problem {
+                run,
+                point,
+                tip,
+                intrusion,
+                slope_deg: slope,
+                too_steep,
+            });
+            (slope, problem)
+        })
         .collect();
     let mut stats =
         SlopeStats { max_deg: 0.0, mean_deg: 0.0, over_limit: 0, limit_deg: max_slope_deg, points: checked.len() };
