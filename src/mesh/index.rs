@@ -574,14 +574,13 @@ impl Grid {
         flat.par_iter_mut().zip(in_front).for_each(|(r, front)| r.front = front);
         self.starts = counts;
         self.ids = ids;
-        let highest: Vec<f32> = filed.into_iter().map(|(highest, _)| highest).collect();
-        self.build_pyramid(&highest);
+        self.build_pyramid(filed.into_iter().map(|(highest, _)| highest));
     }
 
     /// The pyramid over the least depth of each cell, `highest` in the cells' numbering.
-    fn build_pyramid(&mut self, highest: &[f32]) {
+    fn build_pyramid(&mut self, highest: impl Iterator<Item = f32>) {
         let mut level = Level { nx: self.nx, ny: self.ny, span: 1, min_depth: vec![f32::INFINITY; self.nx * self.ny] };
-        for (c, &depth) in highest.iter().enumerate() {
+        for (c, depth) in highest.enumerate() {
             let (cx, cy) = self.position(c);
             level.min_depth[cy * self.nx + cx] = depth;
         }

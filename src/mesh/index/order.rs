@@ -56,7 +56,8 @@ impl Order {
         let thrice = middle * 3.0;
         for &id in cell.iter() {
             if in_front(id) {
-                // Thrice the centroid's distance, whose bits (it is never negative) order as it does.
+                // Nine times the centroid's squared distance (the corners' sum against thrice the
+                // middle), whose bits order as it does, for it is never negative.
                 let [a, b, c] = records[id as usize].facet.corners().map(|p| plane.to_plane(p));
                 let away = (a + b + c - thrice).length_squared() as f32;
                 self.nearest.push(u64::from(away.to_bits()) << 32 | u64::from(id));
@@ -64,14 +65,13 @@ impl Order {
                 self.behind.push(id);
             }
         }
-        let (fronts, behinds) = (self.nearest.len(), self.behind.len());
-        self.nearest[..fronts].sort_unstable();
-        let (first, rest) = cell.split_at_mut(fronts);
+        self.nearest.sort_unstable();
+        let (first, rest) = cell.split_at_mut(self.nearest.len());
         for (slot, key) in first.iter_mut().zip(&self.nearest) {
             *slot = *key as u32;
         }
-        rest.copy_from_slice(&self.behind[..behinds]);
-        fronts
+        rest.copy_from_slice(&self.behind);
+        self.nearest.len()
     }
 }
 
