@@ -66,11 +66,21 @@ fn main() {
             String::new(),
             "≤ 0.1 s/M",
         );
-        let build1 = one_core(|| median_secs(3, || drop(PlanarIndex::build(&mesh, frame))));
+        // The first build of a size runs on memory fresh from the system, faulted in page by page,
+        // as the filter's one build does; later builds reuse what the earlier ones freed.
+        let (first, build1) = one_core(|| {
+            let first = secs(|| drop(PlanarIndex::build(&mesh, frame)));
+            (first, median_secs(3, || drop(PlanarIndex::build(&mesh, frame))))
+        });
         let build2 = median_secs(3, || drop(PlanarIndex::build(&mesh, frame)));
         row(
             &format!("index build, {n} triangles"),
-            format!("{:.3} s/M on one core, {:.3} s/M on two", build1 / m, build2 / m),
+            format!(
+                "{:.3} s/M on one core (the first build of this size: {:.3}), {:.3} s/M on two",
+                build1 / m,
+                first / m,
+                build2 / m
+            ),
             String::new(),
             "≤ 0.3 s/M",
         );
