@@ -140,25 +140,13 @@ fn gather(
     candidates: &mut Vec<Candidate>,
 ) {
     candidates.clear();
-    let shift = sweep.reach;
-    let envelope = |r: f64| under.envelope(shift, r);
     let q = frame.to_plane(sweep.tip);
-    let low = sweep.lowest_depth;
     index.triangles_above(
         q,
-        low,
-        under.radius + shift,
-        |r| envelope(r) + beat,
-        |id| {
-            let corners = mesh.triangles[id as usize].corners();
-            let plane = corners.map(|p| frame.to_plane(p));
-            let (lo, hi) = (plane[0].min(plane[1]).min(plane[2]), plane[0].max(plane[1]).max(plane[2]));
-            let least_depth = corners.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
-            let most = low - least_depth - envelope(q.clamp(lo, hi).distance(q));
-            if most > beat {
-                candidates.push(Candidate { id, lo, hi, least_depth, most });
-            }
-        },
+        sweep.lowest_depth,
+        under.radius + sweep.reach,
+        |r| under.envelope(sweep.reach, r) + beat,
+        |id| candidates.extend(Candidate::of(mesh, frame, under, sweep, beat, id)),
     );
     // Deepest first, so that a sweep stops at the first that cannot beat its worst.
     candidates.sort_unstable_by(|a, b| b.most.total_cmp(&a.most).then(a.id.cmp(&b.id)));
@@ -167,6 +155,7 @@ fn gather(
 /// A facet that may reach into the head, with what every sweep's first test of it asks: its box
 /// in the plane and the depth of its highest corner, worked out once for all the sweeps of a
 /// point (in the dome's refinement, working them out for each sweep was most of its time).
+#[derive(Debug, PartialEq)]
 struct Candidate {
     id: u32,
     lo: DVec2,
@@ -175,6 +164,19 @@ struct Candidate {
     /// The most it can reach into the head at any position of the sweep gathered for, and so of
     /// any sweep within it: its highest corner against the head's lowest underside at its nearest.
     most: f64,
+}
+
+impl Candidate {
+    /// Facet `id`, if it may reach more than `beat` into the head at some position of `sweep`.
+    fn of(mesh: &Mesh, frame: &Frame, under: &Underside, sweep: Sweep, beat: f64, id: u32) -> Option<Self> {
+        let q = frame.to_plane(sweep.tip);
+        let corners = mesh.triangles[id as usize].corners();
+        let plane = corners.map(|p| frame.to_plane(p));
+        let (lo, hi) = (plane[0].min(plane[1]).min(plane[2]), plane[0].max(plane[1]).max(plane[2]));
+        let least_depth = corners.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
+        let most = sweep.lowest_depth - least_depth - under.envelope(sweep.reach, q.clamp(lo, hi).distance(q));
+        (most > beat).then_some(Candidate { id, lo, hi, least_depth, most })
+    }
 }
 
 /// How far the mandrel reaches into the head at any nozzle position of `sweep`, and into which
@@ -396,6 +398,45 @@ mod tests {
         Frame::new(if slant { DVec3::new(0.2, -0.1, -1.0) } else { DVec3::NEG_Z }).unwrap()
     }
 
+    /// Each point of a path is checked against the facets that may reach into the head from its
+    /// own sweep, halfway to its neighbours, and no others: exactly those that trying every facet
+    /// finds, straight down and aslant. Sharing one gathering among sixteen path neighbours, as
+    /// the head checks once did, gathered for a sweep as wide as the sixteen spread: over a
+    /// 10M-triangle saddle that took the checks of a 256-point pattern 3.3 s against 0.003.
+    #[test]
+    fn each_point_is_checked_against_the_facets_its_own_sweep_may_meet() {
+        let mesh = posts_and_ridge_mesh();
+        let under = Head::default().underside();
+        for slant in [false, true] {
+            let frame = down_or_aslant(slant);
+            let index = PlanarIndex::build(&mesh, frame);
+            // Points 2 mm apart across the bumps, the nozzle a layer above them.
+            let hit = |x: f64, y: f64| Hit {
+                point: DVec3::new(x, y, posts_and_ridge(x, y)),
+                normal: glam::Vec3::Z,
+                triangle: 0,
+            };
+            let runs = vec![(0..16).map(|i| hit(-19.0 + 0.5 * i as f64, -18.0)).collect::<Vec<_>>()];
+            let mut compared = 0;
+            for (point, h) in runs[0].iter().enumerate() {
+                let at = Checked { runs: &runs, run: 0, point, frame: &frame, under: &under, layer_height: 0.2 };
+                let mut candidates = Vec::new();
+                at.check(h, &index, &mesh, 90.0, &mut candidates);
+                let sweep = at.sweep(h);
+                let mut every: Vec<Candidate> = (0..mesh.triangles.len() as u32)
+                    .filter_map(|id| Candidate::of(&mesh, &frame, &under, sweep, GRACE_MM, id))
+                    .collect();
+                every.sort_unstable_by(|a, b| b.most.total_cmp(&a.most).then(a.id.cmp(&b.id)));
+                if deepest(&mesh, &frame, &under, sweep, GRACE_MM, &every).is_some() {
+                    continue; // gathered again for the refining sweeps
+                }
+                assert_eq!(candidates, every, "point {point}, aslant: {slant}");
+                compared += usize::from(!every.is_empty());
+            }
+            assert!(compared >= 8, "{compared} points with candidates and no collision, aslant: {slant}");
+        }
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
 
@@ -462,30 +503,13 @@ pub fn check(
     use rayon::prelude::*;
     let points: Vec<(usize, usize, &Hit)> =
         runs.iter().enumerate().flat_map(|(r, run)| run.iter().enumerate().map(move |(i, h)| (r, i, h))).collect();
-    let tip_of = |hit: &Hit| hit.point - frame.dir * layer_height;
     let under = head.underside();
     let checked: Vec<(f64, Option<Problem>)> = points
         .par_iter()
         .with_min_len(256)
         .map_init(Vec::new, |candidates, &(run, point, hit)| {
-            let tip = tip_of(hit);
-            let neighbours =
-                [point.checked_sub(1), Some(point + 1)].map(|i| i.and_then(|i| runs[run].get(i)).map(tip_of));
-            let slope = slope_deg(hit, frame);
-            let whole = Sweep::halfway(frame, tip, neighbours.into_iter().flatten());
-            gather(index, mesh, frame, &under, whole, GRACE_MM, candidates);
-            let intrusion = deepest(mesh, frame, &under, whole, GRACE_MM, candidates)
-                .and_then(|_| refined(index, mesh, frame, &under, tip, &neighbours, candidates));
-            let too_steep = slope > max_slope_deg + 1e-9;
-            let problem = (intrusion.is_some() || too_steep).then_some(Problem {
-                run,
-                point,
-                tip,
-                intrusion,
-                slope_deg: slope,
-                too_steep,
-            });
-            (slope, problem)
+            let at = Checked { runs, run, point, frame, under: &under, layer_height };
+            at.check(hit, index, mesh, max_slope_deg, candidates)
         })
         .collect();
     let mut stats =
@@ -497,6 +521,65 @@ pub fn check(
     }
     stats.mean_deg /= checked.len().max(1) as f64;
     (checked.into_iter().filter_map(|(_, p)| p).collect(), stats)
+}
+
+/// A point of a pattern's runs as the head checks see it: the nozzle a layer height above it, its
+/// sweep reaching halfway to its neighbours along the path.
+struct Checked<'a> {
+    runs: &'a [Vec<Hit>],
+    run: usize,
+    point: usize,
+    frame: &'a Frame,
+    under: &'a Underside,
+    layer_height: f64,
+}
+
+impl Checked<'_> {
+    fn tip_of(&self, hit: &Hit) -> DVec3 {
+        hit.point - self.frame.dir * self.layer_height
+    }
+
+    /// The neighbours' tips, before and after along the run.
+    fn neighbours(&self) -> [Option<DVec3>; 2] {
+        let run = &self.runs[self.run];
+        [self.point.checked_sub(1), Some(self.point + 1)].map(|i| i.and_then(|i| run.get(i)).map(|h| self.tip_of(h)))
+    }
+
+    /// The sweep the point is checked for, and refined within: its own, halfway to each neighbour.
+    fn sweep(&self, hit: &Hit) -> Sweep {
+        Sweep::halfway(self.frame, self.tip_of(hit), self.neighbours().into_iter().flatten())
+    }
+
+    /// The point's slope, and what the head meets there, if anything. Its candidates are left
+    /// in `candidates`: those of its own sweep, unless a collision had them gathered again for
+    /// the refining sweeps.
+    fn check(
+        &self,
+        hit: &Hit,
+        index: &PlanarIndex,
+        mesh: &Mesh,
+        max_slope_deg: f64,
+        candidates: &mut Vec<Candidate>,
+    ) -> (f64, Option<Problem>) {
+        let (frame, under) = (self.frame, self.under);
+        let tip = self.tip_of(hit);
+        let slope = slope_deg(hit, frame);
+        let whole = self.sweep(hit);
+        gather(index, mesh, frame, under, whole, GRACE_MM, candidates);
+        let intrusion = deepest(mesh, frame, under, whole, GRACE_MM, candidates)
+            .and_then(|_| refined(index, mesh, frame, under, tip, &self.neighbours(), candidates));
+        let too_steep = slope > max_slope_deg + 1e-9;
+        let (run, point) = (self.run, self.point);
+        let problem = (intrusion.is_some() || too_steep).then_some(Problem {
+            run,
+            point,
+            tip,
+            intrusion,
+            slope_deg: slope,
+            too_steep,
+        });
+        (slope, problem)
+    }
 }
 
 /// Where a point's whole sweep reported a collision: the worst of shorter sweeps along the moves
