@@ -850,7 +850,7 @@ mod tests {
         // A wall arc about (10, 10) from (15, 10), counter-clockwise half way round to (5, 10).
         let file = b";LAYER:0\n;TYPE:WALL-OUTER\nG0 X15 Y10 Z0.2\nG3 X5 Y10 I-5 J0 E1\n;TIME_ELAPSED:1\n";
         let mandrel = Mandrel::read(file).unwrap();
-        assert!(mandrel.outer_walls.count > 20, "{} chords", mandrel.outer_walls.count);
+        assert!(mandrel.outer_walls.sample.len() > 20, "{} chords", mandrel.outer_walls.sample.len());
         for [a, b] in &mandrel.outer_walls.sample {
             assert!((a.truncate().distance(glam::DVec2::splat(10.0)) - 5.0).abs() < 1e-9);
             assert!(b.y >= 10.0 - 1e-9, "counter-clockwise from (15, 10) passes above the centre");

@@ -22,8 +22,6 @@ pub struct OuterWalls {
     pub sample: Vec<[DVec3; 2]>,
     /// The level of each sampled segment's line.
     levels: Vec<u8>,
-    /// Segments seen.
-    pub count: usize,
     level: u8,
 }
 
@@ -41,7 +39,6 @@ impl OuterWalls {
             *lo = lo.min(p);
             *hi = hi.max(p);
         }
-        self.count += 1;
         let level = level_of(line);
         if level >= self.level {
             self.sample.push(segment);
@@ -56,7 +53,6 @@ impl OuterWalls {
             (Some((lo, hi)), Some((l, h))) => Some((lo.min(l), hi.max(h))),
             (a, b) => a.or(b),
         };
-        self.count += later.count;
         self.level = self.level.max(later.level);
         self.sample.extend(later.sample);
         self.levels.extend(later.levels);
@@ -124,7 +120,6 @@ mod tests {
     #[test]
     fn the_sample_stays_small_and_spread_over_the_walls_and_the_bounds_whole() {
         let (walls, _) = layered_walls(0..3000);
-        assert_eq!(walls.count, 3000 * (100 + 6 * 5));
         assert_eq!(walls.bounds, Some((at(0), at(100))));
         assert!((MOST_KEPT / 3..MOST_KEPT).contains(&walls.sample.len()), "{}", walls.sample.len());
         // Every place along a layer's wall is sampled about as often as any other: none of the
