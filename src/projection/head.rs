@@ -410,7 +410,7 @@ mod tests {
         for slant in [false, true] {
             let frame = down_or_aslant(slant);
             let index = PlanarIndex::build(&mesh, frame);
-            // Points 2 mm apart across the bumps, the nozzle a layer above them.
+            // Points half a millimetre apart across the bumps, clear of the posts and the ridge.
             let hit = |x: f64, y: f64| Hit {
                 point: DVec3::new(x, y, posts_and_ridge(x, y)),
                 normal: glam::Vec3::Z,
@@ -418,11 +418,11 @@ mod tests {
             };
             let runs = vec![(0..16).map(|i| hit(-19.0 + 0.5 * i as f64, -18.0)).collect::<Vec<_>>()];
             let mut compared = 0;
-            for (point, h) in runs[0].iter().enumerate() {
+            for point in 0..runs[0].len() {
                 let at = Checked { runs: &runs, run: 0, point, frame: &frame, under: &under, layer_height: 0.2 };
                 let mut candidates = Vec::new();
-                at.check(h, &index, &mesh, 90.0, &mut candidates);
-                let sweep = at.sweep(h);
+                at.check(&index, &mesh, 90.0, &mut candidates);
+                let sweep = at.sweep();
                 let mut every: Vec<Candidate> = (0..mesh.triangles.len() as u32)
                     .filter_map(|id| Candidate::of(&mesh, &frame, &under, sweep, GRACE_MM, id))
                     .collect();
@@ -501,15 +501,15 @@ pub fn check(
     layer_height: f64,
 ) -> (Vec<Problem>, SlopeStats) {
     use rayon::prelude::*;
-    let points: Vec<(usize, usize, &Hit)> =
-        runs.iter().enumerate().flat_map(|(r, run)| run.iter().enumerate().map(move |(i, h)| (r, i, h))).collect();
+    let points: Vec<(usize, usize)> =
+        runs.iter().enumerate().flat_map(|(r, run)| (0..run.len()).map(move |i| (r, i))).collect();
     let under = head.underside();
     let checked: Vec<(f64, Option<Problem>)> = points
         .par_iter()
         .with_min_len(256)
-        .map_init(Vec::new, |candidates, &(run, point, hit)| {
+        .map_init(Vec::new, |candidates, &(run, point)| {
             let at = Checked { runs, run, point, frame, under: &under, layer_height };
-            at.check(hit, index, mesh, max_slope_deg, candidates)
+            at.check(index, mesh, max_slope_deg, candidates)
         })
         .collect();
     let mut stats =
@@ -546,8 +546,12 @@ impl Checked<'_> {
     }
 
     /// The sweep the point is checked for, and refined within: its own, halfway to each neighbour.
-    fn sweep(&self, hit: &Hit) -> Sweep {
-        Sweep::halfway(self.frame, self.tip_of(hit), self.neighbours().into_iter().flatten())
+    fn sweep(&self) -> Sweep {
+        Sweep::halfway(self.frame, self.tip_of(self.hit()), self.neighbours().into_iter().flatten())
+    }
+
+    fn hit(&self) -> &Hit {
+        &self.runs[self.run][self.point]
     }
 
     /// The point's slope, and what the head meets there, if anything. Its candidates are left
@@ -555,16 +559,15 @@ impl Checked<'_> {
     /// the refining sweeps.
     fn check(
         &self,
-        hit: &Hit,
         index: &PlanarIndex,
         mesh: &Mesh,
         max_slope_deg: f64,
         candidates: &mut Vec<Candidate>,
     ) -> (f64, Option<Problem>) {
         let (frame, under) = (self.frame, self.under);
-        let tip = self.tip_of(hit);
-        let slope = slope_deg(hit, frame);
-        let whole = self.sweep(hit);
+        let tip = self.tip_of(self.hit());
+        let slope = slope_deg(self.hit(), frame);
+        let whole = self.sweep();
         gather(index, mesh, frame, under, whole, GRACE_MM, candidates);
         let intrusion = deepest(mesh, frame, under, whole, GRACE_MM, candidates)
             .and_then(|_| refined(index, mesh, frame, under, tip, &self.neighbours(), candidates));
