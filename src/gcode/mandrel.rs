@@ -13,6 +13,8 @@ use super::walls::OuterWalls;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::ops::Range;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU8, Ordering};
 
 mod pieces;
 
@@ -236,7 +238,7 @@ impl Mandrel {
         }
         // From the last layer marker on, every line is run in full: that is where the new layers go.
         let full_from = if skim { last_layer_marker(file) } else { 0 };
-        let mut reader = Reader { full_from, ..Reader::default() };
+        let mut reader = Reader { full_from, walls_in_full: !skim, ..Reader::default() };
         let start = scan::text_start(file);
         if start > 0 {
             pass(0..start); // a byte-order mark, which no reading covers
@@ -249,6 +251,20 @@ impl Mandrel {
         };
         Ok((reader.finish(file.len())?, joined))
     }
+}
+
+/// Whether a wall line's axis word lies within `lo..=hi` (`None`, the axis left as it was, does):
+/// from its whole part, or as the word `known` to lie within, or else read, and then known.
+fn within<'f>(word: Option<&'f [u8]>, lo: f64, hi: f64, known: &mut Option<&'f [u8]>) -> bool {
+    let Some(word) = word else { return true };
+    if scan::surely_within(word, lo, hi) || known.is_some_and(|k| scan::same_word(k, word)) {
+        return true;
+    }
+    let inside = scan::number(word).is_some_and(|v| lo <= v && v <= hi);
+    if inside {
+        *known = Some(word);
+    }
+    inside
 }
 
 /// Where the last layer's marker line begins (its newline before), or 0 if there is none.
@@ -288,8 +304,8 @@ struct LayerEnd {
 /// Most of a file is `G0`/`G1` moves whose only effect that matters later is where they leave
 /// the head and extruder. In absolute positioning that is each axis's last value, so those lines
 /// are skimmed for their words' text, and the numbers are parsed only when the state is next
-/// needed whole: at an outer wall, a retraction, a mode change, a layer's end, and everywhere in
-/// the last layer. The G-code scan then runs at memory speed rather than at float-parsing speed.
+/// needed whole: at an outer wall's line that may widen the walls' bounds or be sampled, a
+/// retraction, a mode change, a layer's end, and everywhere in the last layer. The G-code scan then runs at memory speed rather than at float-parsing speed.
 #[derive(Default)]
 struct Deferred<'f> {
     x: Option<&'f [u8]>,
@@ -338,6 +354,18 @@ struct Reader<'f> {
     retraction: Option<Retraction>,
     outer_wall: bool,
     outer_walls: OuterWalls,
+    /// Every outer wall line is run in full: the reference reading, which the passing over of
+    /// wall lines is tested against.
+    walls_in_full: bool,
+    /// The head stands within the outer walls' bounds, as the last line read left it.
+    head_within_walls: bool,
+    /// An X and a Y word found within the bounds by reading them: the bounds only grow, so a
+    /// line that gives either again need not be read to tell (along a box's sides every line
+    /// gives the side's X or Y, on the bounds' edge, where the whole part cannot tell).
+    within_walls: [Option<&'f [u8]>; 2],
+    /// When the file is read in pieces, the highest sample level any piece's reading has
+    /// reached, to which each raises its own (see [`OuterWalls::level`]).
+    shared_level: Option<Arc<AtomicU8>>,
     prusa: bool,
     in_prusa_config: bool,
     prusa_settings: HashMap<String, String>,
@@ -416,7 +444,10 @@ impl<'f> Reader<'f> {
     /// Skims the plain move `m`, starting at `start` in the file, when nothing needs its effect
     /// now; false when it must run in full.
     fn skim(&mut self, start: usize, m: PlainMove<'f>) -> bool {
-        let Some(relative_e) = self.may_skim(start).map(MachineState::e_is_relative) else { return false };
+        let passes_over_wall = self.outer_wall && self.passes_over_wall(start, &m);
+        let Some(relative_e) = self.may_skim(start, passes_over_wall).map(MachineState::e_is_relative) else {
+            return false;
+        };
         let PlainMove { rapid, words: [x, y, z, e, feed], .. } = m;
         // Relative E adds up, so it is read now, in file order as every reading adds it.
         if let Some(e) = e.filter(|_| relative_e) {
@@ -424,16 +455,37 @@ impl<'f> Reader<'f> {
             self.state().e += step;
         }
         self.deferred.pass([x, y, z, e.filter(|_| !relative_e), feed], feed.filter(|_| rapid));
+        self.head_within_walls = passes_over_wall;
         true
     }
 
-    /// The machine's state, when nothing needs the effect of a plain move starting at `start` now.
-    /// While retracted, moves run in full: the first to extrude ends the retraction, which only
-    /// comparing its E with the last says (slicers unretract first, so these are a travel or two).
-    fn may_skim(&self, start: usize) -> Option<&MachineState> {
+    /// Whether the outer wall's plain move `m`, starting at `start`, can change nothing that the
+    /// walls keep, so that it may be skimmed as other moves are: the head stands within the
+    /// walls' bounds, the line is not sampled, and it gives no Z and ends within the bounds, so
+    /// that neither of its ends could widen them. Read in full, the wall lines were 44% of the
+    /// instructions of reading a 100 MB Cura file.
+    fn passes_over_wall(&mut self, start: usize, m: &PlainMove<'f>) -> bool {
+        if self.walls_in_full || !self.head_within_walls || m.words[2].is_some() {
+            return false;
+        }
+        if let Some(shared) = &self.shared_level {
+            self.outer_walls.raise_to(shared.load(Ordering::Relaxed));
+        }
+        let Some((lo, hi)) = self.outer_walls.bounds.filter(|_| !self.outer_walls.samples(start)) else {
+            return false;
+        };
+        let [known_x, known_y] = &mut self.within_walls;
+        within(m.words[0], lo.x, hi.x, known_x) && within(m.words[1], lo.y, hi.y, known_y)
+    }
+
+    /// The machine's state, when nothing needs the effect of a plain move starting at `start`
+    /// now (in an outer wall, only when it `passes_over_wall`). While retracted, moves run in
+    /// full: the first to extrude ends the retraction, which only comparing its E with the last
+    /// says (slicers unretract first, so these are a travel or two).
+    fn may_skim(&self, start: usize, passes_over_wall: bool) -> Option<&MachineState> {
         let state = self.state.as_ref()?;
         let must_run = start >= self.full_from
-            || self.outer_wall
+            || (self.outer_wall && !passes_over_wall)
             || self.want_first_z
             || self.last_layer.is_none()
             || state.relative_xyz
@@ -448,7 +500,7 @@ impl<'f> Reader<'f> {
     /// core: 0.125 s a line at a time, 0.102 s so), each line's last E found in one pass over the
     /// run's Es and newlines rather than a search of each line (0.097 → 0.088 s).
     fn skim_run_at(&mut self, file: &'f [u8], at: usize) -> Option<usize> {
-        let relative_e = self.may_skim(at)?.e_is_relative();
+        let relative_e = self.may_skim(at, false)?.e_is_relative();
         let run = &file[at..at + plain_run_len(&file[at..self.full_from])];
         if run.is_empty() {
             return None;
@@ -482,6 +534,7 @@ impl<'f> Reader<'f> {
             before = line;
         }
         self.deferred.pass([b'X', b'Y', b'Z', b'E', b'F'].map(last), travel_feed);
+        self.head_within_walls = false;
         self.fan_off_at = None;
         Some(at + run.len())
     }
@@ -659,11 +712,15 @@ impl<'f> Reader<'f> {
                     let length = -step.extruded;
                     self.retraction = Some(Retraction { length, feed: state.feed, firmware: false });
                 } else if step.lays_bead() && self.outer_wall && self.last_layer.is_some() {
+                    let level = self.outer_walls.level();
                     // A line's one segment straight in: through the iterator that an arc needs,
                     // the outer walls' reading took a sixth longer.
                     match step.arc {
                         None => self.outer_walls.push([step.from, step.to], at),
                         Some(_) => step.segments().for_each(|segment| self.outer_walls.push(segment, at)),
+                    }
+                    if let Some(shared) = self.shared_level.as_ref().filter(|_| self.outer_walls.level() > level) {
+                        shared.fetch_max(self.outer_walls.level(), Ordering::Relaxed);
                     }
                 }
                 if self.want_first_z && step.z_given {
@@ -675,6 +732,7 @@ impl<'f> Reader<'f> {
             Action::FirmwareRetract => self.retraction = Some(Retraction { length: 0.0, feed: 0.0, firmware: true }),
             Action::FirmwareUnretract | Action::Other => {}
         }
+        self.head_within_walls = self.outer_walls.hold(state.position);
         self.state = Some(state);
     }
 
@@ -905,6 +963,80 @@ mod tests {
             let seams: Vec<usize> = markers.zip(&seams_at).filter(|(_, cut)| **cut).map(|(i, _)| i).collect();
             let pieces = read_as(file.as_bytes(), true, &seams).map(|(mandrel, _)| mandrel);
             proptest::prop_assert!(pieces == full.map(|(mandrel, _)| mandrel), "read in pieces from {:?}", seams);
+        }
+    }
+
+    /// A file of more outer-wall lines than the walls' sample holds, so that its level rises and
+    /// most wall lines are skimmed: in each layer a wall whose corner moves out, now and then,
+    /// past all the walls before (a print that widens as it rises), with travels inside it and
+    /// lines on the bounds' very edge, as a box's walls are; then a skirt outside it, from which
+    /// the next layer's wall may start straight away, its first segment from outside its bounds,
+    /// after lines skimmed in a run or on their own.
+    fn widening_walls(seed: u64, layers: usize) -> String {
+        let mut state = seed | 1;
+        let mut next = move |n: u64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state % n
+        };
+        let mut file = String::from(";FLAVOR:Marlin\n;Layer height: 0.2\nG90\nM82\n");
+        let (mut e, mut reach) = (0.0f64, 20.0f64);
+        for layer in 0..layers {
+            file.push_str(&format!(";LAYER:{layer}\n"));
+            if next(2) == 0 {
+                file.push_str(&format!("G0 X0 Y0 Z{:.1}\n", 0.2 * (layer + 1) as f64));
+            }
+            file.push_str(";TYPE:WALL-OUTER\n");
+            if next(4) == 0 {
+                reach += next(300) as f64 / 100.0;
+            }
+            for k in 0..60 {
+                let coordinate = |v: u64| format!("{:.3}", v as f64 / 1000.0 - reach / 2.0);
+                let (x, y) = match k % 4 {
+                    0 => (coordinate(next(reach as u64 * 1000)), format!("{:.3}", -reach / 2.0)),
+                    1 => (format!("{:.3}", reach / 2.0), coordinate(next(reach as u64 * 1000))),
+                    _ => (coordinate(next(reach as u64 * 1000)), coordinate(next(reach as u64 * 1000))),
+                };
+                e += 0.05;
+                match next(10) {
+                    0 => file.push_str(&format!("G0 F7200 X{x} Y{y}\n")),
+                    1 => file.push_str(&format!("G1 F1800 X{x} Y{y} E{e:.5}\n")),
+                    2 => file.push_str(&format!("G1 X{x} E{e:.5}\n")),
+                    _ => file.push_str(&format!("G1 X{x} Y{y} E{e:.5}\n")),
+                }
+            }
+            file.push_str(";TYPE:SKIRT\n");
+            for corner in [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+                // Farther out each layer than any before.
+                let out = reach / 2.0 + 1.0 + layer as f64 * 0.05 + next(5) as f64 / 100.0;
+                e += 0.1;
+                // A tab keeps a line out of the runs: it is skimmed on its own.
+                let gap = if next(2) == 0 { " " } else { "\t" };
+                file.push_str(&format!("G1{gap}X{:.3} Y{:.3} E{e:.5}\n", corner.0 * out, corner.1 * out));
+            }
+            file.push_str(&format!(";TIME_ELAPSED:{layer}\n"));
+        }
+        file
+    }
+
+    proptest::proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+
+        /// Wall lines skimmed once the sample's level has risen, and passed over only when they
+        /// can change nothing the walls keep, read as running every line in full does: in one
+        /// pass, and in pieces that raise each other's level.
+        #[test]
+        fn skimmed_wall_lines_read_as_running_them_in_full_does(seed: u64, seams_at in proptest::collection::vec(any::<bool>(), 8)) {
+            let file = widening_walls(seed, 400);
+            let full = read_as(file.as_bytes(), false, &[]).map(|(mandrel, _)| mandrel).unwrap();
+            proptest::prop_assert!(full.outer_walls.level() >= 1, "level {}", full.outer_walls.level());
+            let skimmed = read_as(file.as_bytes(), true, &[]).map(|(mandrel, _)| mandrel).unwrap();
+            proptest::prop_assert!(skimmed == full, "{:?}\n{:?}", skimmed.outer_walls.bounds, full.outer_walls.bounds);
+            let markers: Vec<usize> = file.match_indices("\n;LAYER:").map(|(i, _)| i + 1).collect();
+            let seams: Vec<usize> = markers.iter().step_by(50).zip(&seams_at).filter(|(_, cut)| **cut).map(|(i, _)| *i).collect();
+            let pieces = read_as(file.as_bytes(), true, &seams).map(|(mandrel, _)| mandrel).unwrap();
+            proptest::prop_assert!(pieces == full, "read in pieces from {:?}", seams);
         }
     }
 

@@ -174,6 +174,49 @@ pub fn number(text: &[u8]) -> Option<f64> {
     Some(if negative { -value } else { value })
 }
 
+/// Whether the number written `text` (a plain move's word: digits, points and signs) surely lies
+/// within `lo..=hi`, told from its whole part: the number lies between that and the next whole
+/// number away from zero, both of which f64 holds exactly. False says only that this cannot tell.
+pub fn surely_within(text: &[u8], lo: f64, hi: f64) -> bool {
+    let (negative, digits) = match text.first() {
+        Some(b'-') => (true, &text[1..]),
+        Some(b'+') => (false, &text[1..]),
+        _ => (false, text),
+    };
+    let mut whole = 0i64;
+    let mut n = 0;
+    while let Some(d) = digits.get(n).map(|c| c.wrapping_sub(b'0')).filter(|d| *d < 10) {
+        whole = whole * 10 + i64::from(d);
+        n += 1;
+        if n == 15 {
+            return false;
+        }
+    }
+    let decimals_only = |rest: &[u8]| rest.iter().all(u8::is_ascii_digit);
+    if n == 0 || !digits.get(n).is_none_or(|c| *c == b'.' && decimals_only(&digits[n + 1..])) {
+        return false;
+    }
+    let whole = whole as f64;
+    let (floor, ceiling) = if negative { (-whole - 1.0, -whole) } else { (whole, whole + 1.0) };
+    lo <= floor && ceiling <= hi
+}
+
+/// Whether two words are the same bytes: for the short words of a plain move, two loads of
+/// each, where comparing slices calls `memcmp`.
+pub fn same_word(a: &[u8], b: &[u8]) -> bool {
+    let n = a.len();
+    if n != b.len() {
+        return false;
+    }
+    let eight = |w: &[u8], i: usize| u64::from_le_bytes(w[i..i + 8].try_into().expect("eight bytes"));
+    let four = |w: &[u8], i: usize| u32::from_le_bytes(w[i..i + 4].try_into().expect("four bytes"));
+    match n {
+        8..=16 => eight(a, 0) == eight(b, 0) && eight(a, n - 8) == eight(b, n - 8),
+        4..=7 => four(a, 0) == four(b, 0) && four(a, n - 4) == four(b, n - 4),
+        _ => a == b,
+    }
+}
+
 /// A `;KEY:value` metadata comment's value, when the comment starts with `key`.
 pub fn meta<'a>(line: &Line<'a>, key: &[u8]) -> Option<&'a [u8]> {
     line.comment()?.strip_prefix(key)
@@ -221,6 +264,34 @@ mod tests {
             let expected = text.parse::<f64>().ok().map(f64::to_bits);
             prop_assert_eq!(number(text.as_bytes()).map(f64::to_bits), expected, "{}", text);
         }
+    }
+
+    proptest! {
+        /// A word said to lie within bounds from its whole part does, as the standard parser reads
+        /// it; and two words are the same words exactly when their bytes are.
+        #[test]
+        fn a_word_surely_within_bounds_is_within_them(
+            text in prop_oneof!["[-+]?[0-9]{1,4}([.][0-9]{0,5})?", "[-+.0-9]{0,12}"],
+            lo in -2000.0f64..2000.0, width in 0.0f64..3000.0, other in "[-+.0-9]{0,17}",
+        ) {
+            let hi = lo + width;
+            if surely_within(text.as_bytes(), lo, hi) {
+                let v: f64 = text.parse().unwrap();
+                prop_assert!(lo <= v && v <= hi, "{} in {}..={}", text, lo, hi);
+            }
+            prop_assert_eq!(same_word(text.as_bytes(), other.as_bytes()), text == other);
+            prop_assert!(same_word(text.as_bytes(), text.clone().as_bytes()));
+        }
+    }
+
+    #[test]
+    fn a_words_whole_part_tells_where_it_lies_only_clear_of_the_bounds() {
+        assert!(surely_within(b"110.494", 100.0, 130.0));
+        assert!(surely_within(b"-12.5", -13.0, 0.0));
+        assert!(!surely_within(b"-12.5", -12.9, 0.0), "-12.5 lies within, but -12 alone cannot tell");
+        assert!(!surely_within(b"129.5", 100.0, 129.9));
+        assert!(!surely_within(b"1.2.3", 0.0, 10.0) && !surely_within(b".5", 0.0, 10.0));
+        assert!(!surely_within(b"1e3", 0.0, 1e9), "an exponent is for the parser");
     }
 
     #[test]

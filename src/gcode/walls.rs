@@ -60,6 +60,31 @@ impl OuterWalls {
         self.thin();
     }
 
+    /// Whether the wall line that starts at byte `line` is sampled, as far as is known yet: the
+    /// sample's level only rises, so a line this says no to is never sampled.
+    pub fn samples(&self, line: usize) -> bool {
+        level_of(line) >= self.level
+    }
+
+    /// The sample's level. A reading of part of a file finds a level no higher than the whole
+    /// file's, for the lines it has seen are among the file's.
+    pub fn level(&self) -> u8 {
+        self.level
+    }
+
+    /// Raises the level to `level`, if that is higher: a level that a reading of another part of
+    /// the same file reached, which the whole file's is at least.
+    pub fn raise_to(&mut self, level: u8) {
+        if level > self.level {
+            self.keep_from(level);
+        }
+    }
+
+    /// Whether `p` lies within the bounds.
+    pub fn hold(&self, p: DVec3) -> bool {
+        self.bounds.is_some_and(|(lo, hi)| lo.cmple(p).all() && p.cmple(hi).all())
+    }
+
     /// Raises the level to the lowest that leaves the sample under its bound, counted at once
     /// from the levels it holds, and thins it to that.
     fn thin(&mut self) {

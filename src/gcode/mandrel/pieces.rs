@@ -16,7 +16,8 @@
 
 use super::{LAYER_PREFIX, MachineState, Reader, first_layer_marker, last_layer_marker, scan};
 use std::ops::Range;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU8, AtomicUsize, Ordering};
 use std::sync::{Mutex, PoisonError};
 
 /// Files smaller than this are read in one pass: a second core would save less than it costs.
@@ -179,13 +180,18 @@ impl<'f> Reader<'f> {
         // Every core takes the next piece no core has taken, and whichever finishes one joins on
         // all those whose turn has come: most joins are made while the other cores still read.
         let taken = AtomicUsize::new(0);
+        // Each piece's reading starts its walls' sample afresh, and would read every wall line in
+        // full until its own sample's level rose: instead each raises its level to the highest
+        // any has reached.
+        let shared_level = Arc::new(AtomicU8::new(0));
+        self.shared_level = Some(shared_level.clone());
         let joining =
             Mutex::new(Joining { reader: None, read: (0..seams.len()).map(|_| None).collect(), next: 0, joined: 0 });
         let read_pieces = || {
             loop {
                 let k = taken.fetch_add(1, Ordering::Relaxed);
                 let Some((&seam, &end)) = seams.get(k).zip(ends.get(k)) else { return };
-                let piece = read_piece(file, full_from, first, modes, seam..end, pass);
+                let piece = read_piece(file, full_from, first, modes, &shared_level, seam..end, pass);
                 let mut joining = joining.lock().unwrap_or_else(PoisonError::into_inner);
                 joining.read[k] = Some(piece);
                 joining.join_ready(file, &seams, &ends);
@@ -238,6 +244,8 @@ impl<'f> Reader<'f> {
         (self.state, self.outer_wall, self.want_first_z) = (state, outer_wall, want_first_z);
         (self.prusa, self.in_prusa_config, self.fan_off_at) = (prusa, in_prusa_config, fan_off_at);
         (self.deferred, self.last_layer, self.layer_end) = (later.deferred, later.last_layer, later.layer_end);
+        // Within the later piece's bounds is within these, which now take them in.
+        self.head_within_walls = later.head_within_walls;
         (self.layers, self.raft, self.first_layer_z) = (layers, raft, first_layer_z);
     }
 }
@@ -282,6 +290,7 @@ fn read_piece<'f>(
     full_from: usize,
     first: usize,
     modes: Option<MachineState>,
+    shared_level: &Arc<AtomicU8>,
     piece: Range<usize>,
     pass: &(dyn Fn(Range<usize>) + Sync),
 ) -> (Carried, Reader<'f>) {
@@ -292,6 +301,7 @@ fn read_piece<'f>(
     guess.read(file, from..seam, true);
     guess.settle();
     let mut later = Reader::within_layers(full_from, guess.carried());
+    later.shared_level = Some(shared_level.clone());
     later.read_then_pass(file, piece, true, pass);
     (guess.carried(), later)
 }
