@@ -305,7 +305,8 @@ struct LayerEnd {
 /// the head and extruder. In absolute positioning that is each axis's last value, so those lines
 /// are skimmed for their words' text, and the numbers are parsed only when the state is next
 /// needed whole: at an outer wall's line that may widen the walls' bounds or be sampled, a
-/// retraction, a mode change, a layer's end, and everywhere in the last layer. The G-code scan then runs at memory speed rather than at float-parsing speed.
+/// retraction, a mode change, a layer's end, and everywhere in the last layer. The G-code scan
+/// then runs at memory speed rather than at float-parsing speed.
 #[derive(Default)]
 struct Deferred<'f> {
     x: Option<&'f [u8]>,
