@@ -1028,14 +1028,19 @@ mod tests {
         /// can change nothing the walls keep, read as running every line in full does: in one
         /// pass, and in pieces that raise each other's level.
         #[test]
-        fn skimmed_wall_lines_read_as_running_them_in_full_does(seed: u64, seams_at in proptest::collection::vec(any::<bool>(), 8)) {
+        fn skimmed_wall_lines_read_as_running_them_in_full_does(
+            seed: u64,
+            seams_at in proptest::collection::vec(any::<bool>(), 8),
+        ) {
             let file = widening_walls(seed, 400);
             let full = read_as(file.as_bytes(), false, &[]).map(|(mandrel, _)| mandrel).unwrap();
             proptest::prop_assert!(full.outer_walls.level() >= 1, "level {}", full.outer_walls.level());
             let skimmed = read_as(file.as_bytes(), true, &[]).map(|(mandrel, _)| mandrel).unwrap();
-            proptest::prop_assert!(skimmed == full, "{:?}\n{:?}", skimmed.outer_walls.bounds, full.outer_walls.bounds);
+            let bounds = (skimmed.outer_walls.bounds, full.outer_walls.bounds);
+            proptest::prop_assert!(skimmed == full, "bounds skimmed and in full: {:?}", bounds);
             let markers: Vec<usize> = file.match_indices("\n;LAYER:").map(|(i, _)| i + 1).collect();
-            let seams: Vec<usize> = markers.iter().step_by(50).zip(&seams_at).filter(|(_, cut)| **cut).map(|(i, _)| *i).collect();
+            let every_fiftieth = markers.iter().step_by(50).zip(&seams_at);
+            let seams: Vec<usize> = every_fiftieth.filter(|(_, cut)| **cut).map(|(i, _)| *i).collect();
             let pieces = read_as(file.as_bytes(), true, &seams).map(|(mandrel, _)| mandrel).unwrap();
             proptest::prop_assert!(pieces == full, "read in pieces from {:?}", seams);
         }
