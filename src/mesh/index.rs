@@ -699,7 +699,8 @@ fn at_or_above(v: f64) -> f32 {
     if f64::from(f) < v { f.next_up() } else { f }
 }
 
-fn plane_box(corners: &[DVec2; 3]) -> (DVec2, DVec2) {
+/// The box around a triangle's corners as the plane sees them, low corner first.
+pub fn plane_box(corners: &[DVec2; 3]) -> (DVec2, DVec2) {
     (corners[0].min(corners[1]).min(corners[2]), corners[0].max(corners[1]).max(corners[2]))
 }
 

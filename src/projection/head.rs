@@ -148,8 +148,7 @@ fn gather(
         |r| under.envelope(sweep.reach, r) + beat,
         |id| candidates.extend(Candidate::of(mesh, frame, under, sweep, beat, id)),
     );
-    // Deepest first, so that a sweep stops at the first that cannot beat its worst.
-    candidates.sort_unstable_by(|a, b| b.most.total_cmp(&a.most).then(a.id.cmp(&b.id)));
+    candidates.sort_unstable_by(Candidate::deepest_first);
 }
 
 /// A facet that may reach into the head, with what every sweep's first test of it asks: its box
@@ -172,10 +171,16 @@ impl Candidate {
         let q = frame.to_plane(sweep.tip);
         let corners = mesh.triangles[id as usize].corners();
         let plane = corners.map(|p| frame.to_plane(p));
-        let (lo, hi) = (plane[0].min(plane[1]).min(plane[2]), plane[0].max(plane[1]).max(plane[2]));
+        let (lo, hi) = crate::mesh::plane_box(&plane);
         let least_depth = corners.iter().map(|p| frame.depth(*p)).fold(f64::INFINITY, f64::min);
         let most = sweep.lowest_depth - least_depth - under.envelope(sweep.reach, q.clamp(lo, hi).distance(q));
         (most > beat).then_some(Candidate { id, lo, hi, least_depth, most })
+    }
+
+    /// The order candidates are tried in: deepest first, so that a sweep stops at the first that
+    /// cannot beat its worst; on a tie the lower facet.
+    fn deepest_first(a: &Self, b: &Self) -> std::cmp::Ordering {
+        b.most.total_cmp(&a.most).then(a.id.cmp(&b.id))
     }
 }
 
@@ -426,7 +431,7 @@ mod tests {
                 let mut every: Vec<Candidate> = (0..mesh.triangles.len() as u32)
                     .filter_map(|id| Candidate::of(&mesh, &frame, &under, sweep, GRACE_MM, id))
                     .collect();
-                every.sort_unstable_by(|a, b| b.most.total_cmp(&a.most).then(a.id.cmp(&b.id)));
+                every.sort_unstable_by(Candidate::deepest_first);
                 if deepest(&mesh, &frame, &under, sweep, GRACE_MM, &every).is_some() {
                     continue; // gathered again for the refining sweeps
                 }
