@@ -13,8 +13,8 @@ fn fixed(value: f64, decimals: usize) -> String {
 
 const MOST_DECIMALS: usize = 6;
 
-/// Appends what [`fixed`] gives, for up to 6 decimals, from integers: std's exact formatting took
-/// 600 ns a written move (four numbers), most of the writing. The digits are the value scaled and
+/// Appends what [`fixed`] gives, for up to 6 decimals, from integers: std's exact formatting was
+/// most of the writing. The digits are the value scaled and
 /// rounded to an integer. That is the exact value's rounding: below 2^52 every half is a double,
 /// and rounding the product to a double never carries it across one, only onto it; a product
 /// that lands on a half, and values too large for this, are left to std.

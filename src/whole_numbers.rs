@@ -1,6 +1,6 @@
 //! Whole numbers around a float, by a cast and a compare: `ceil` and `floor` are library calls on
 //! baseline x86-64, and the loops that ask for them ask often (a path's subdivision counts; the
-//! printed top's cells, whose drawing took 7.8 ms with these against 8.8–13.7 with the library's).
+//! printed top's cells).
 
 /// The first whole number at or after `t`, and no less than 0: `t.ceil().max(0.0)`, saturating.
 pub(crate) fn first_at_or_after(t: f64) -> usize {

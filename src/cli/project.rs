@@ -24,10 +24,9 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
     let Points { runs, mut report } = Points::cast(&mesh, &patterns, &options)?;
     report.timings.read_mesh_s = read_mesh_s;
     laps = Laps::start();
-    // Formatting is writing: on a million points it took most of the time once counted as
-    // projecting (0.6 s of the 0.65 s then reported). A run's points are formatted a block at a
-    // time on every core, by integers rather than std's exact formatting, and written in order
-    // (a million points: 0.51–0.74 s of writing before, 0.12–0.21 s).
+    // Formatting is writing: on a million points it takes more than the projecting. A run's
+    // points are formatted a block at a time on every core, by integers rather than std's exact
+    // formatting, and written in order.
     let blocks: Vec<String> = runs
         .iter()
         .enumerate()

@@ -83,8 +83,7 @@ impl Move {
 /// part of a file (the printed top) follows it.
 ///
 /// A plain move is run from its words' text, as the mandrel's reader runs one, and only other
-/// lines are read in full: the moves of the example's 68 layers take 1.72 ms so, against 2.54
-/// through [`MachineState::execute`] (one core, best of 40).
+/// lines are read in full, through [`MachineState::execute`], which is slower.
 pub fn moves(text: &[u8], mut state: MachineState) -> impl Iterator<Item = Move> + '_ {
     let mut at = scan::text_start(text);
     std::iter::from_fn(move || {

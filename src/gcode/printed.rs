@@ -16,7 +16,7 @@ use std::ops::Range;
 /// buckets of cells they may cover, each bucket's highest first, so a cell's top is the first of
 /// its bucket's beads that covers the cell's centre. The filter asks about the cells under the
 /// pattern's path, a few thousand: drawing every bead into every cell of the box first, as this
-/// did, cost more than all the asking (a tall slice's 224 layers drawn into 4M cells took 0.3 s).
+/// did, cost more than all the asking.
 pub struct PrintedTop {
     grid: Grid,
     half: f64,
@@ -382,7 +382,7 @@ mod tests {
 
     /// In relative E the E a layer starts from changes none of its beads, so a layer repeating
     /// the one before it is left out whatever the running sum: a tall relative-E print repeated
-    /// its top layers' drawing for every copy (a 100 MB file: 0.095 s).
+    /// its top layers' drawing for every copy.
     #[test]
     fn a_repeated_relative_e_layer_is_drawn_once() {
         let (file, mandrel) = layer_repeated("M83\n", "G1 X15 Y5 E5\nG0 X5 Y5\n;TIME_ELAPSED:1\n");

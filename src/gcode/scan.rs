@@ -1,7 +1,8 @@
 //! Byte-level G-code scanning: lines by memchr, words by hand, numbers in f64.
 //!
 //! The `gcode` crate is not used: it cannot reproduce a file, reads numbers as f32 (absolute E
-//! loses millimetres over a print), misreads `X1e-3`, and runs at ≈40 MB/s against ≈540 here.
+//! loses millimetres over a print), misreads `X1e-3`, and is many times slower (see
+//! docs/design.md).
 
 use memchr::{memchr, memchr2};
 

@@ -52,8 +52,7 @@ pub fn read_stl(bytes: &[u8]) -> Result<Mesh, StlError> {
     {
         return Err(StlError::NonFinite { index, vertex: vertex.to_array() });
     }
-    // Dropped in place rather than pushed into a second list grown as it filled (4M triangles:
-    // 0.195 → 0.151 s).
+    // Dropped in place rather than pushed into a second list grown as it filled.
     let mut triangles = raw;
     let read = triangles.len();
     triangles.retain(|t| !t.is_degenerate());

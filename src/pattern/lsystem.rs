@@ -144,8 +144,7 @@ impl LSystem {
     /// drawing, or a `]` that returns the turtle elsewhere, starts a new path.
     pub fn walk(&self) -> Vec<Path2> {
         // Each symbol is read once into its rule and its action: looking its rule up by hashing,
-        // for every symbol of a million-step curve, was most of the walk's time (Hilbert order
-        // 10: 58 → 29 ms).
+        // for every symbol of a million-step curve, was most of the walk's time.
         let numbered: HashMap<char, usize> = self.rules.keys().enumerate().map(|(i, &c)| (c, i)).collect();
         let read = |text: &str| -> Vec<Symbol> {
             text.chars().map(|c| Symbol { rule: numbered.get(&c).copied(), act: Act::of(c, self) }).collect()

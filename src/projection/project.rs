@@ -59,7 +59,7 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     for (path, &length) in paths.iter().zip(&lengths) {
         if length as usize == path.len() && path.len() >= CHUNK {
             // A long path that needs no subdivision is its own list of points: cast from it
-            // rather than from a copy (4M triangles, one core: 98 → 93 ns a point).
+            // rather than from a copy.
             cast_batch(index, &mut batch, &mut path_ends, &mut projection, &mut run);
             reserve_run(&mut run, path.len());
             let pieces = path.chunks(BATCH);
@@ -157,7 +157,7 @@ fn cast_into_runs(
 
 /// Reserves room for a path's hits, on huge pages faulted in on every core where it is big
 /// enough to take them: faulting fresh memory in 4 KiB at a time as the cast first wrote it was
-/// a tenth of a point's time (1M triangles, one core: 87 → 78 ns a point; two cores: 50 → 44–49).
+/// a tenth of a point's time.
 /// A path whose rays miss holds its whole reservation until its first run closes, as much as a
 /// path that all hits would.
 fn reserve_run(run: &mut Vec<Hit>, points: usize) {

@@ -23,9 +23,8 @@ pub fn subdivided_len(path: &[DVec2], max_segment: f64) -> f64 {
 
 fn pieces(a: DVec2, b: DVec2, max_segment: f64) -> usize {
     // A dense path's segments mostly need no split, and are told so by their squared length,
-    // without a square root and a division (about 12 ns of a point's 117 on a path of a million
-    // points, counting its length twice). The margin, far above the rounding, keeps every answer
-    // the formula's below.
+    // without a square root and a division, a tenth of a point's time on a dense path. The
+    // margin, far above the rounding, keeps every answer the formula's below.
     if a.distance_squared(b) < max_segment * max_segment * (1.0 - 1e-9) {
         return 1;
     }

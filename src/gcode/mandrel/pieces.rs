@@ -10,9 +10,7 @@
 //!
 //! Pieces rather than halves, taken by the cores in file order, the big ones first: a core that
 //! starts late (the filter's mesh goes first on one) still finds pieces left, the cores finish
-//! within a small piece of each other, and the joins are made while the reading goes on (100 MB,
-//! two cores: the whole filter 65.5 → 61.4 ms, in medians of sixty runs, against eight equal
-//! pieces handed out by work-stealing and joined at the end).
+//! within a small piece of each other, and the joins are made while the reading goes on.
 
 use super::{LAYER_PREFIX, MachineState, Reader, first_layer_marker, last_layer_marker, scan};
 use std::ops::Range;
@@ -152,7 +150,7 @@ impl<'f> Reader<'f> {
         }
         // The header first: a file that starts its layers in relative E sums E over every line,
         // so unless each layer sets E afresh no piece of it would join, and reading them would
-        // only come before reading them all again (100 MB: 0.158 s against one pass's 0.143).
+        // only come before reading them all again.
         // It is read in one pass, each stretch up to a seam handed on to another core as soon as
         // it is read, so that the filter's writing of it goes on beside the reading.
         self.read_then_pass(file, start..first, true, pass);
