@@ -39,10 +39,15 @@ impl Bounds {
 
 impl Mesh {
     /// The box around every vertex; `None` for an empty mesh.
+    ///
+    /// The corners' own f32, compared as they are stored: the same box, without widening twelve
+    /// million corners on a fine mesh.
     pub fn bounds(&self) -> Option<Bounds> {
-        let mut corners = self.triangles.iter().flat_map(|t| t.corners());
-        let first = corners.next()?;
-        let (min, max) = corners.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p)));
-        Some(Bounds { min, max })
+        let first = self.triangles.first()?.0[0];
+        let (min, max) = self.triangles.iter().fold((first, first), |(lo, hi), t| {
+            let [a, b, c] = t.0;
+            (lo.min(a).min(b).min(c), hi.max(a).max(b).max(c))
+        });
+        Some(Bounds { min: min.as_dvec3(), max: max.as_dvec3() })
     }
 }

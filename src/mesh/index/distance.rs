@@ -1,9 +1,9 @@
 //! The nearest point of the mesh to a point in space, within a radius.
 
-use super::{PlanarIndex, plane_box};
+use super::PlanarIndex;
 use glam::{DVec2, DVec3};
 
-/// Far more than the rounding of a plane point or a box's distance to it (mm): a facet is passed
+/// Far more than the rounding of a box's distance to a point (mm): a facet is passed
 /// over only when it is surely farther than the nearest found.
 const GAP_SLACK: f64 = 1e-9;
 
@@ -39,10 +39,13 @@ impl PlanarIndex {
             let box_reach = DVec2::splat(reach);
             for &id in self.grid.cells_in(q - box_reach, q + box_reach) {
                 let flat = &self.flat[id as usize];
-                // A facet is no nearer than its box in the plane, a projection only shortening
-                // distances: most candidates, and the ones met again in the next cell, end there.
-                let (lo, hi) = plane_box(&flat.facet.corners().map(|p| self.frame.to_plane(p)));
-                let gap = (lo - q).max(q - hi).max(DVec2::ZERO).length();
+                // A facet is no nearer than its box: most candidates, and the ones met again in
+                // the next cell, end there. The box in space rather than in the plane, since the
+                // facets behind and in front of a wall point (a part's top and bottom) share its
+                // cells but lie far off in depth, and it takes no projection.
+                let [a, b, c] = flat.facet.0;
+                let (lo, hi) = (a.min(b).min(c).as_dvec3(), a.max(b).max(c).as_dvec3());
+                let gap = (lo - p).max(p - hi).max(DVec3::ZERO).length();
                 if gap - GAP_SLACK > nearest.map_or(radius, |n| n.distance.min(radius)) {
                     continue;
                 }
@@ -66,6 +69,6 @@ impl PlanarIndex {
 pub struct Nearest {
     pub point: DVec3,
     pub distance: f64,
-    /// The facet it lies on, its index in [`Mesh::triangles`](crate::mesh::Mesh::triangles)(crate::mesh::Mesh::triangles).
+    /// The facet it lies on, its index in [`Mesh::triangles`](crate::mesh::Mesh::triangles).
     pub triangle: u32,
 }
