@@ -139,6 +139,20 @@ pub struct LayerSpan {
 }
 
 impl Mandrel {
+    /// What the filter needs of a slicer's G-code: its conventions, layers, outer walls and where
+    /// the new layers go.
+    ///
+    /// ```
+    /// let root = env!("CARGO_MANIFEST_DIR");
+    /// let file = std::fs::read(format!("{root}/examples/saddle.gcode")).unwrap();
+    /// let mandrel = conformal::gcode::Mandrel::read(&file).unwrap();
+    /// // The new layers go after the last layer, before the slicer's end code.
+    /// let last_layer = file.windows(7).rposition(|w| w == b";LAYER:").unwrap();
+    /// assert!(mandrel.insertion > last_layer && mandrel.insertion < file.len());
+    /// assert_eq!(mandrel.layer_spans.len(), 68);
+    /// assert!(mandrel.outer_walls.bounds.is_some());
+    /// assert!(conformal::gcode::Mandrel::read(b"G1 X1 Y1\n").is_err());
+    /// ```
     pub fn read(file: &[u8]) -> Result<Self, GcodeError> {
         Self::read_passing(file, &|_| {})
     }

@@ -22,6 +22,18 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// The frame of rays along `direction`, of any length but zero.
+    ///
+    /// ```
+    /// use conformal::mesh::Frame;
+    /// use glam::DVec3;
+    /// let down = Frame::new(DVec3::new(0.0, 0.0, -2.0)).unwrap();
+    /// assert_eq!((down.dir, down.u, down.v), (DVec3::NEG_Z, DVec3::X, DVec3::Y));
+    /// // A point's place across the rays, and how far along them it lies.
+    /// assert_eq!(down.to_plane(DVec3::new(3.0, 4.0, 5.0)), glam::DVec2::new(3.0, 4.0));
+    /// assert_eq!(down.depth(DVec3::new(3.0, 4.0, 5.0)), -5.0);
+    /// assert!(Frame::new(DVec3::ZERO).is_err());
+    /// ```
     pub fn new(direction: DVec3) -> Result<Self, FrameError> {
         let length = direction.length();
         if !length.is_finite() || length == 0.0 {

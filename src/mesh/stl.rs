@@ -36,6 +36,18 @@ pub enum StlError {
 }
 
 /// Reads an STL from its bytes, dropping (and counting) degenerate facets.
+///
+/// Binary or ASCII is told by the binary layout's exact length, not by a leading `solid`, which
+/// binary headers often carry.
+///
+/// ```
+/// let root = env!("CARGO_MANIFEST_DIR");
+/// let mesh = conformal::mesh::read_stl(&std::fs::read(format!("{root}/examples/saddle.stl")).unwrap()).unwrap();
+/// let bounds = mesh.bounds().unwrap();
+/// assert_eq!((bounds.min.z, bounds.max.z), (0.0, 14.0));
+/// let bad = conformal::mesh::read_stl(b"solid x\nfacet normal 0 0 1\n").unwrap_err();
+/// assert!(bad.to_string().contains("endsolid"));
+/// ```
 pub fn read_stl(bytes: &[u8]) -> Result<Mesh, StlError> {
     if bytes.is_empty() {
         return Err(StlError::Empty);

@@ -55,6 +55,22 @@ enum Shape {
 }
 
 impl Pattern {
+    /// A pattern from its spec, `name:key=value,…`, checked whole: an unknown name or key, or a
+    /// value out of range, is refused with what is accepted.
+    ///
+    /// ```
+    /// use conformal::mesh::Frame;
+    /// use conformal::pattern::{Footprint, Pattern};
+    /// use glam::{DVec2, DVec3};
+    /// let hilbert = Pattern::parse("hilbert:order=2,size=9").unwrap();
+    /// let over = Footprint { min: DVec2::new(-10.0, -10.0), max: DVec2::new(10.0, 10.0) };
+    /// let paths = hilbert.paths(&over, &Frame::new(DVec3::NEG_Z).unwrap(), 0.0).unwrap();
+    /// // One path of 4² points, 9 mm across, centred on the footprint.
+    /// assert_eq!((paths.len(), paths[0].len()), (1, 16));
+    /// let xs = paths[0].iter().map(|p| p.x);
+    /// assert_eq!(xs.clone().fold(f64::MAX, f64::min) + xs.fold(f64::MIN, f64::max), 0.0);
+    /// assert!(Pattern::parse("hilbert:order=99").unwrap_err().to_string().contains("order"));
+    /// ```
     pub fn parse(text: &str) -> Result<Self, PatternError> {
         let mut spec = Spec::parse(text)?;
         let kind = catalog::kind(&spec.name)?;

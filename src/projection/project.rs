@@ -41,6 +41,20 @@ pub struct Projection {
 }
 
 /// Subdivides each path and casts every point along the index's direction.
+///
+/// ```
+/// use conformal::mesh::{Frame, PlanarIndex, read_stl};
+/// use glam::{DVec2, DVec3};
+/// let root = env!("CARGO_MANIFEST_DIR");
+/// let mesh = read_stl(&std::fs::read(format!("{root}/examples/saddle.stl")).unwrap()).unwrap();
+/// let index = PlanarIndex::build(&mesh, Frame::new(DVec3::NEG_Z).unwrap());
+/// // A line across the saddle and past its edge: the run ends where the rays leave the mesh.
+/// let line = vec![DVec2::new(-10.0, 0.0), DVec2::new(20.0, 0.0)];
+/// let projection = conformal::projection::project(&[line], &index, 0.5).unwrap();
+/// assert_eq!((projection.points, projection.runs.len()), (61, 1));
+/// assert!(projection.missed > 0);
+/// assert!(projection.runs[0].iter().all(|hit| hit.point.x <= 15.0));
+/// ```
 pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result<Projection, ProjectionError> {
     if !(max_segment > 0.0 && max_segment.is_finite()) {
         return Err(ProjectionError::BadMaxSegment(max_segment));

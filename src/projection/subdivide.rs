@@ -7,6 +7,13 @@ use glam::DVec2;
 ///
 /// An iterator, not a new path: the caster takes the points as they come, and a copy of a
 /// million-point path costs more than casting it.
+///
+/// ```
+/// use glam::DVec2;
+/// let path = [DVec2::ZERO, DVec2::new(1.0, 0.0), DVec2::new(1.0, 0.25)];
+/// let points: Vec<DVec2> = conformal::projection::subdivide(&path, 0.5).collect();
+/// assert_eq!(points, [DVec2::ZERO, DVec2::new(0.5, 0.0), DVec2::new(1.0, 0.0), DVec2::new(1.0, 0.25)]);
+/// ```
 pub fn subdivide(path: &[DVec2], max_segment: f64) -> impl Iterator<Item = DVec2> + '_ {
     path.first().copied().into_iter().chain(path.windows(2).flat_map(move |pair| {
         let (a, b) = (pair[0], pair[1]);

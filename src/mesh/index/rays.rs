@@ -51,6 +51,19 @@ pub(super) fn point_on(flat: &Flat, q: DVec2, plane: impl ToPlane) -> Option<Met
 
 impl PlanarIndex {
     /// The first surface met by the ray through plane point `q`, or `None` where it misses.
+    ///
+    /// ```
+    /// use conformal::mesh::{Frame, PlanarIndex, read_stl};
+    /// use glam::{DVec2, DVec3};
+    /// let root = env!("CARGO_MANIFEST_DIR");
+    /// let mesh = read_stl(&std::fs::read(format!("{root}/examples/saddle.stl")).unwrap()).unwrap();
+    /// let index = PlanarIndex::build(&mesh, Frame::new(DVec3::NEG_Z).unwrap());
+    /// // The saddle's top is z = 10 + (x² − y²) / 56.25: straight down, the ray meets it at its centre.
+    /// let hit = index.first_hit(DVec2::ZERO).unwrap();
+    /// assert_eq!((hit.point.x, hit.point.y), (0.0, 0.0));
+    /// assert!((hit.point.z - 10.0).abs() < 0.05 && hit.normal.z > 0.99);
+    /// assert!(index.first_hit(DVec2::new(100.0, 0.0)).is_none());
+    /// ```
     pub fn first_hit(&self, q: DVec2) -> Option<Hit> {
         let cell = self.grid.cell_number_at(q)?;
         match self.straight_down() {
