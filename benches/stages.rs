@@ -104,7 +104,7 @@ fn gcode_stages(c: &mut Criterion) {
                 travel_z: 20.0,
                 max_flow_mm3_s: 12.0,
             };
-            let combined = combine(&mandrel, &stack.layers, &settings, "bench");
+            let combined = combine(&mandrel, &stack.layers, &settings, "bench", None);
             let mut out = Vec::with_capacity(gcode.len() + 100_000);
             combined.write_to(&gcode, &mut out).unwrap();
             out

@@ -30,6 +30,8 @@ pub enum Error {
     OutsideBed { position: [f64; 3], bed: Bed },
     #[error("{0}")]
     Collision(String),
+    #[error("G-code {path}: {source}")]
+    Tool { path: String, source: crate::gcode::tool_switch::SwitchError },
     #[error(transparent)]
     Frame(#[from] FrameError),
     #[error("{0}")]

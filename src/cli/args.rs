@@ -150,6 +150,13 @@ pub struct FilterArgs {
     /// steps (within half and twice a layer height), so steps get filled instead of bridged.
     #[arg(long)]
     pub fill_steps: bool,
+    /// Print the patterns with this extruder (0 for T0, 1 for T1), switching to it as the mandrel's
+    /// slicer switches [default: the extruder the mandrel ends with].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(0..=63))]
+    pub tool: Option<u8>,
+    /// That extruder's print temperature, °C [default: the file's for it].
+    #[arg(long, value_name = "CELSIUS")]
+    pub tool_temp: Option<f64>,
     /// The most plastic the hotend melts, in mm³/s: the printing speed is lowered to stay under it.
     #[arg(long, value_name = "MM3/S", default_value_t = 12.0)]
     pub max_flow: f64,
@@ -188,7 +195,7 @@ impl FilterArgs {
     /// The job's options: the flags, then PrusaSlicer's `SLIC3R_*` environment for its
     /// post-processing scripts (the file's own figures come after both, in the library).
     pub fn options(&self, on_collision: OnCollision) -> Options {
-        let env = super::slic3r_env::defaults();
+        let env = super::slic3r_env::defaults(self.tool.unwrap_or(0));
         let p = &self.projection;
         Options {
             names: InputNames {
@@ -222,6 +229,8 @@ impl FilterArgs {
             order: self.order,
             min_gap: self.min_gap,
             fill_steps: self.fill_steps,
+            tool: self.tool,
+            tool_temp: self.tool_temp,
         }
     }
 }

@@ -3,6 +3,7 @@
 
 use super::emit::{ExtruderSetup, GcodeWriter};
 use super::mandrel::{Dialect, HeaderField, Mandrel, Retraction};
+use super::tool_switch::ToolSwitch;
 use crate::projection::{Layer, joins};
 use glam::DVec3;
 use std::io::{self, Write};
@@ -73,8 +74,18 @@ impl Combined {
     }
 }
 
-/// Emits `layers` after the mandrel's last layer and rewrites its header to count them.
-pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, note: &str) -> Combined {
+/// Emits `layers` after the mandrel's last layer, with `switch` to the pattern's extruder and back
+/// where there is one, and rewrites its header to count them.
+pub fn combine(
+    mandrel: &Mandrel,
+    layers: &[Layer],
+    settings: &PrintSettings,
+    note: &str,
+    switch: Option<&ToolSwitch>,
+) -> Combined {
+    // Where the slicer offsets each extruder's coordinates, the pattern's nozzle lands on its
+    // points at these.
+    let shift = switch.map_or(DVec3::ZERO, |s| s.shift.extend(0.0));
     let filament_area = std::f64::consts::PI * (settings.filament_diameter / 2.0).powi(2);
     // Volumetric flavours count E in mm³ of filament.
     let e_per_mm3 = if mandrel.volumetric { 1.0 } else { 1.0 / filament_area };
@@ -113,9 +124,12 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
             if state.relative_xyz {
                 w.line("G90");
             }
+            for step in switch.iter().flat_map(|s| &s.switch_in) {
+                w.switch_step(step, settings.travel_z, travel_feed);
+            }
         }
         for (p, path) in layer.paths.iter().enumerate() {
-            let start = path[0];
+            let start = path[0] + shift;
             let here = w.position();
             if joins(last_end, start) {
                 // The next layer starts right above where the last one ended.
@@ -123,18 +137,18 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
             } else {
                 w.retract();
                 let clear = settings.travel_z.max(here.z);
-                w.travel(DVec3::new(here.x, here.y, clear), travel_feed);
+                w.lift(clear, travel_feed);
                 w.travel(DVec3::new(start.x, start.y, clear), travel_feed);
                 w.travel(start, travel_feed);
             }
             w.unretract();
-            last_end = path[path.len() - 1];
+            last_end = path[path.len() - 1] + shift;
             let heights = layer.bead_heights.as_ref().map(|h| &h[p]);
             for (i, point) in path.iter().enumerate().skip(1) {
                 let area = heights.map_or(bead_area, |h| settings.line_width * h[i]);
                 // A taller bead is fed slower, so the hotend keeps up.
                 let feed = print_feed.min(settings.max_flow_mm3_s / area * 60.0);
-                let length = w.extrude(*point, feed, area * e_per_mm3);
+                let length = w.extrude(*point + shift, feed, area * e_per_mm3);
                 filament_mm += length * area / filament_area;
                 extrusions += 1;
             }
@@ -143,13 +157,15 @@ pub fn combine(mandrel: &Mandrel, layers: &[Layer], settings: &PrintSettings, no
             w.line(&format!(";TIME_ELAPSED:{:.6}", mandrel.elapsed_s + w.seconds()));
         }
     }
+    for step in switch.iter().flat_map(|s| &s.switch_out) {
+        w.switch_step(step, settings.travel_z, travel_feed);
+    }
     // Hand the machine back as the mandrel's end code expects it: retracted or not as before, E
     // where its final retraction counts from, the old feed rate and positioning mode.
     if state.retracted {
         w.retract();
     }
-    let here = w.position();
-    w.travel(DVec3::new(here.x, here.y, settings.travel_z.max(here.z)), travel_feed);
+    w.lift(settings.travel_z, travel_feed);
     if !state.e_is_relative() && w.e() != state.e {
         w.set_e(state.e);
     }

@@ -4,29 +4,51 @@
 
 use std::collections::HashMap;
 
-/// Settings by key, extruder overrides winning over global ones. `joined` is the text of the
-/// `;SETTING_3 ` lines run together, still in Cura's escaping.
-pub fn parse(joined: &str) -> HashMap<String, String> {
-    let mut settings = HashMap::new();
-    let Ok(json) = serde_json::from_str::<serde_json::Value>(&unescape(joined)) else { return settings };
-    let global = json.get("global_quality").and_then(|v| v.as_str());
-    let extruders = json.get("extruder_quality").and_then(|v| v.as_array());
-    let first_extruder = extruders.and_then(|e| e.first()).and_then(|v| v.as_str());
-    for ini in [global, first_extruder].into_iter().flatten() {
-        let mut in_values = false;
-        for line in ini.lines() {
-            let line = line.trim();
-            if line.starts_with('[') {
-                in_values = line == "[values]";
-            } else if let (true, Some((key, value))) = (in_values, line.split_once('=')) {
-                let value = value.trim();
-                if !value.starts_with('=') {
-                    settings.insert(key.trim().to_string(), value.to_string());
-                }
+/// The settings a `;SETTING_3` block gives.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CuraSettings {
+    /// Global, with the first extruder's overrides winning.
+    pub merged: HashMap<String, String>,
+    /// For each of the machine's extruders (Cura writes one stack each), global with that
+    /// extruder's overrides winning.
+    pub per_extruder: Vec<HashMap<String, String>>,
+}
+
+/// `joined` is the text of the `;SETTING_3 ` lines run together, still in Cura's escaping.
+pub fn parse(joined: &str) -> CuraSettings {
+    let Ok(json) = serde_json::from_str::<serde_json::Value>(&unescape(joined)) else { return CuraSettings::default() };
+    let global = json.get("global_quality").and_then(|v| v.as_str()).unwrap_or("");
+    let extruders: Vec<&str> = json
+        .get("extruder_quality")
+        .and_then(|v| v.as_array())
+        .map_or(Vec::new(), |e| e.iter().filter_map(|v| v.as_str()).collect());
+    let stacked = |extruder: Option<&str>| {
+        let mut settings = HashMap::new();
+        for ini in [Some(global), extruder].into_iter().flatten() {
+            read_values(ini, &mut settings);
+        }
+        settings
+    };
+    CuraSettings {
+        merged: stacked(extruders.first().copied()),
+        per_extruder: extruders.iter().map(|&ini| stacked(Some(ini))).collect(),
+    }
+}
+
+/// The literal `[values]` of one INI stack into `settings`, over what is there.
+fn read_values(ini: &str, settings: &mut HashMap<String, String>) {
+    let mut in_values = false;
+    for line in ini.lines() {
+        let line = line.trim();
+        if line.starts_with('[') {
+            in_values = line == "[values]";
+        } else if let (true, Some((key, value))) = (in_values, line.split_once('=')) {
+            let value = value.trim();
+            if !value.starts_with('=') {
+                settings.insert(key.trim().to_string(), value.to_string());
             }
         }
     }
-    settings
 }
 
 /// Undoes GCodeWriter's escaping of backslash, newline and carriage return.
@@ -52,10 +74,16 @@ fn unescape(text: &str) -> String {
 mod tests {
     #[test]
     fn extruder_values_override_global_and_formulas_are_skipped() {
-        let json = r#"{"global_quality": "[general]\\nversion = 4\\n[values]\\nlayer_height = 0.2\\nline_width = 0.5\\n", "extruder_quality": ["[values]\\nline_width = 0.4\\nspeed_print = =speed_wall * 2\\n"]}"#;
-        let s = super::parse(json);
+        let json = r#"{"global_quality": "[general]\\nversion = 4\\n[values]\\nlayer_height = 0.2\\nline_width = 0.5\\n", "extruder_quality": ["[values]\\nline_width = 0.4\\nspeed_print = =speed_wall * 2\\n", "[values]\\nmaterial_print_temperature = 230\\n"]}"#;
+        let parsed = super::parse(json);
+        let s = &parsed.merged;
         assert_eq!(s.get("layer_height").map(String::as_str), Some("0.2"));
         assert_eq!(s.get("line_width").map(String::as_str), Some("0.4"));
         assert!(!s.contains_key("speed_print") && !s.contains_key("version"));
+        // Each extruder's stack: the global values under its own.
+        let second = &parsed.per_extruder[1];
+        assert_eq!(second.get("material_print_temperature").map(String::as_str), Some("230"));
+        assert_eq!(second.get("line_width").map(String::as_str), Some("0.5"));
+        assert!(!s.contains_key("material_print_temperature"));
     }
 }

@@ -3,6 +3,7 @@
 
 use super::machine::MachineState;
 use super::mandrel::Retraction;
+use super::tool_switch::Step;
 use crate::fixed::push_fixed;
 use glam::DVec3;
 
@@ -18,6 +19,8 @@ pub struct GcodeWriter {
     eol: String,
     setup: ExtruderSetup,
     position: DVec3,
+    /// False once a switch's own code has run, which may move the head anywhere.
+    position_known: bool,
     e: f64,
     retracted: bool,
     feed: f64,
@@ -32,6 +35,7 @@ impl GcodeWriter {
             eol: String::from_utf8_lossy(eol).into_owned(),
             setup,
             position: state.position,
+            position_known: true,
             e: state.e,
             retracted: state.retracted,
             feed: state.feed,
@@ -130,6 +134,71 @@ impl GcodeWriter {
         self.e_word(if retract { -length } else { length });
         self.end_line();
         self.seconds += length / (feed / 60.0);
+    }
+
+    /// A switch's step: its lines as they are, its filament moves counted in E.
+    pub fn switch_step(&mut self, step: &Step, travel_z: f64, travel_feed: f64) {
+        match *step {
+            Step::Line(ref text) => {
+                self.line(text);
+                self.position_known = false;
+            }
+            Step::RetractTo(amount, feed) => {
+                // The usual retraction first, as before any travel, then on to the switch's.
+                self.retract();
+                let Retraction { length, firmware, .. } = self.setup.retraction;
+                if !firmware && amount > length {
+                    self.filament_move(length - amount, feed);
+                }
+            }
+            Step::Prime { undo, extra, feed } => {
+                // Firmware retraction undoes its own pull; the switch's is the firmware's then.
+                let push = if self.setup.retraction.firmware {
+                    self.line("G11");
+                    extra
+                } else {
+                    undo + extra
+                };
+                if push > 0.0 {
+                    self.filament_move(push, feed);
+                }
+                self.retracted = false;
+            }
+            Step::ResetE => {
+                if !self.setup.relative_e {
+                    self.set_e(0.0);
+                }
+                self.e = 0.0;
+            }
+            Step::Lift => self.lift(travel_z, travel_feed),
+        }
+    }
+
+    /// Straight up to `z` where the head is below it. Where a switch's code has moved the head
+    /// to a place unknown, straight to `z` by Z alone: above everything, that way is clear.
+    pub fn lift(&mut self, z: f64, feed: f64) {
+        let z = (z * 1000.0).round() / 1000.0;
+        if !self.position_known {
+            self.text.push_str("G0");
+            self.feed_word(feed);
+            self.text.push_str(" Z");
+            push_fixed(&mut self.text, z, 3);
+            self.end_line();
+            self.position.z = z;
+            self.position_known = true;
+        } else if self.position.z < z {
+            let here = self.position;
+            self.travel(DVec3::new(here.x, here.y, z), feed);
+        }
+    }
+
+    /// Pushes (or, negative, pulls back) the filament without moving the head.
+    fn filament_move(&mut self, delta: f64, feed: f64) {
+        self.text.push_str("G1");
+        self.feed_word(feed);
+        self.e_word(delta);
+        self.end_line();
+        self.seconds += delta.abs() / (feed / 60.0);
     }
 
     /// Declares the extruder's position as `e` (absolute mode) without moving it.

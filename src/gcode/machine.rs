@@ -5,6 +5,9 @@ use super::plain_move::plain_move;
 use super::scan;
 use glam::DVec3;
 
+/// The highest extruder number a file may name: the tools' sets are kept as bits of a `u64`.
+pub const MAX_TOOL: i64 = 63;
+
 /// Where the print head and extruder stand at a point of the file.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MachineState {
@@ -18,6 +21,8 @@ pub struct MachineState {
     pub feed: f64,
     /// The feed rate of the last `G0`, the slicer's travel speed.
     pub travel_feed: f64,
+    /// The active extruder, as the last `T<n>` chose it.
+    pub tool: u8,
 }
 
 /// How a `G2`/`G3` names its centre.
@@ -138,6 +143,13 @@ pub enum Action {
     FirmwareRetract,
     /// `G11`
     FirmwareUnretract,
+    /// `T<n>`: the extruder switched to.
+    ToolChange(u8),
+    /// `M104`/`M109` with a temperature: for the extruder its `T` names, else the active one.
+    Temperature {
+        tool: u8,
+        celsius: f64,
+    },
     Other,
 }
 
@@ -152,6 +164,7 @@ impl Default for MachineState {
             retracted: false,
             feed: 1500.0,
             travel_feed: 6000.0,
+            tool: 0,
         }
     }
 }
@@ -221,6 +234,17 @@ impl MachineState {
                 self.relative_e = true;
                 Action::Other
             }
+            (b'T', 0..=MAX_TOOL) if number.fract() == 0.0 => {
+                self.tool = number as u8;
+                Action::ToolChange(self.tool)
+            }
+            (b'M', 104 | 109) => match (get(b'S'), get(b'T')) {
+                (Some(celsius), Some(t)) if (0.0..=MAX_TOOL as f64).contains(&t) && t.fract() == 0.0 => {
+                    Action::Temperature { tool: t as u8, celsius }
+                }
+                (Some(celsius), None) => Action::Temperature { tool: self.tool, celsius },
+                _ => Action::Other,
+            },
             _ => Action::Other,
         }
     }

@@ -47,6 +47,36 @@ pub enum GcodeError {
     NoLayerEnd(i64),
 }
 
+/// Each retraction the file makes, with how often: the slicer's own is the one made most, and
+/// the rest are its switch and end codes' (an unload for a tool change, say).
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Retractions(Vec<(Retraction, usize)>);
+
+impl Retractions {
+    fn count(&mut self, retraction: Retraction) {
+        self.add(retraction, 1);
+    }
+
+    fn add(&mut self, retraction: Retraction, times: usize) {
+        match self.0.iter_mut().find(|(r, _)| *r == retraction) {
+            Some((_, n)) => *n += times,
+            None => self.0.push((retraction, times)),
+        }
+    }
+
+    fn append(&mut self, later: Retractions) {
+        for (retraction, times) in later.0 {
+            self.add(retraction, times);
+        }
+    }
+
+    /// The one made most; of those made as often, the first made.
+    fn most_made(&self) -> Option<Retraction> {
+        let most = self.0.iter().map(|(_, n)| *n).max()?;
+        self.0.iter().find(|(_, n)| *n == most).map(|(r, _)| *r)
+    }
+}
+
 /// The slicer's retraction, as the file performs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Retraction {
@@ -93,8 +123,11 @@ pub struct Mandrel {
     /// E counts mm³ of filament rather than mm (Cura's UltiGCode and volumetric RepRap flavours).
     pub volumetric: bool,
     pub layer_height: Option<f64>,
-    /// Literal settings from Cura's `;SETTING_3` block, when the file has one.
+    /// Literal settings: Cura's `;SETTING_3` block (global, under the first extruder's), or
+    /// PrusaSlicer's config block, whose per-extruder values are comma-separated lists.
     pub settings: HashMap<String, String>,
+    /// Cura's `;SETTING_3` stacks, one per extruder of the machine.
+    pub extruder_settings: Vec<HashMap<String, String>>,
     pub layer_count: Option<HeaderField>,
     /// `;TIME:` (seconds) and Griffin's `;PRINT.TIME:`.
     pub time: Vec<HeaderField>,
@@ -128,6 +161,32 @@ pub struct Mandrel {
     /// Each layer's bytes, the machine as it stands at its start, and the height it ends at: for
     /// reading back only the layers that matter.
     pub layer_spans: Vec<LayerSpan>,
+    /// The extruders the file switches to and heats.
+    pub tools: ToolsUsed,
+}
+
+/// What the file shows of its extruders as it runs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ToolsUsed {
+    /// Bit n for each `T<n>` in the file.
+    pub seen: u64,
+    /// The highest temperature the file sets for each extruder (°C): its print temperature, above
+    /// any standby it is left at.
+    pub hottest: std::collections::BTreeMap<u8, f64>,
+    /// The extruder that printed the first outer wall: the one whose coordinates place the mesh.
+    pub walls: Option<u8>,
+}
+
+impl ToolsUsed {
+    /// Takes in what a later stretch of the file showed.
+    fn append(&mut self, later: ToolsUsed) {
+        self.seen |= later.seen;
+        for (tool, celsius) in later.hottest {
+            let hottest = self.hottest.entry(tool).or_insert(celsius);
+            *hottest = hottest.max(celsius);
+        }
+        self.walls = self.walls.or(later.walls);
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -226,7 +285,6 @@ struct LayerEnd {
     eol: Vec<u8>,
     state: MachineState,
     elapsed_s: f64,
-    retraction: Option<Retraction>,
 }
 
 #[derive(Default)]
@@ -250,7 +308,7 @@ struct Reader<'f> {
     /// The end of the current layer, once its `;TIME_ELAPSED:` is read.
     layer_end: Option<LayerEnd>,
     state: Option<MachineState>,
-    retraction: Option<Retraction>,
+    retractions: Retractions,
     outer_wall: bool,
     outer_walls: OuterWalls,
     /// Every outer wall line is run in full: the reference reading, which the passing over of
@@ -272,6 +330,7 @@ struct Reader<'f> {
     external_perimeter_width: Option<f64>,
     target_machine: Option<String>,
     layer_spans: Vec<LayerSpan>,
+    tools: ToolsUsed,
     /// Where a run of `M107` lines began, if the last code was one: PrusaSlicer turns the fan off
     /// just before its end code, and the pattern goes before that.
     fan_off_at: Option<usize>,
@@ -349,7 +408,7 @@ impl<'f> Reader<'f> {
     fn layer_end_at(&mut self, offset: usize, eol: Vec<u8>, elapsed_s: f64) {
         self.settle();
         let state = *self.state();
-        self.layer_end = Some(LayerEnd { offset, eol, state, elapsed_s, retraction: self.retraction });
+        self.layer_end = Some(LayerEnd { offset, eol, state, elapsed_s });
     }
 
     /// Runs one command, of the line starting at `at`, on the machine and keeps what the mandrel's
@@ -360,8 +419,9 @@ impl<'f> Reader<'f> {
             Action::Move(step) => {
                 if step.is_retraction() {
                     let length = -step.extruded;
-                    self.retraction = Some(Retraction { length, feed: state.feed, firmware: false });
+                    self.retractions.count(Retraction { length, feed: state.feed, firmware: false });
                 } else if step.lays_bead() && self.outer_wall && self.last_layer.is_some() {
+                    self.tools.walls.get_or_insert(state.tool);
                     let level = self.outer_walls.level();
                     // A line's one segment straight in: through the iterator that an arc needs,
                     // the outer walls' reading took a sixth longer.
@@ -378,8 +438,13 @@ impl<'f> Reader<'f> {
                     self.want_first_z = false;
                 }
             }
-            // The last retraction is the file's; a firmware one has its length and speed in the firmware.
-            Action::FirmwareRetract => self.retraction = Some(Retraction { length: 0.0, feed: 0.0, firmware: true }),
+            // A firmware retraction has its length and speed in the firmware.
+            Action::FirmwareRetract => self.retractions.count(Retraction { length: 0.0, feed: 0.0, firmware: true }),
+            Action::ToolChange(tool) => self.tools.seen |= 1 << tool,
+            Action::Temperature { tool, celsius } => {
+                let hottest = self.tools.hottest.entry(tool).or_insert(celsius);
+                *hottest = hottest.max(celsius);
+            }
             Action::FirmwareUnretract | Action::Other => {}
         }
         self.head_within_walls = self.outer_walls.hold(state.position);
@@ -395,17 +460,18 @@ impl<'f> Reader<'f> {
         }
         let last_layer = self.last_layer.ok_or(GcodeError::NoLayers)?;
         let missing_end = if self.prusa { GcodeError::NoPrusaLayerEnd } else { GcodeError::NoLayerEnd(last_layer) };
-        let LayerEnd { offset: insertion, eol, mut state, elapsed_s, retraction } =
-            self.layer_end.ok_or(missing_end)?;
-        let (dialect, flavor, settings) = if self.prusa {
+        let retraction = self.retractions.most_made();
+        let LayerEnd { offset: insertion, eol, mut state, elapsed_s } = self.layer_end.ok_or(missing_end)?;
+        let (dialect, flavor, settings, extruder_settings) = if self.prusa {
             let flavor = self.prusa_settings.get("gcode_flavor").cloned().unwrap_or_default();
             // PrusaSlicer travels with G1, so no G0 has shown its travel speed.
             if let Some(speed) = self.prusa_settings.get("travel_speed").and_then(|v| v.parse::<f64>().ok()) {
                 state.travel_feed = speed * 60.0;
             }
-            (Dialect::PrusaSlicer, flavor, self.prusa_settings)
+            (Dialect::PrusaSlicer, flavor, self.prusa_settings, Vec::new())
         } else {
-            (Dialect::Cura, self.flavor, cura_settings::parse(&self.settings_text))
+            let cura = cura_settings::parse(&self.settings_text);
+            (Dialect::Cura, self.flavor, cura.merged, cura.per_extruder)
         };
         let volumetric = flavor == "UltiGCode"
             || flavor.contains("Volumetric")
@@ -416,6 +482,7 @@ impl<'f> Reader<'f> {
             volumetric,
             layer_height: self.layer_height,
             settings,
+            extruder_settings,
             layer_count: self.layer_count,
             time: self.time,
             filament_used_m: self.filament_used_m,
@@ -435,6 +502,7 @@ impl<'f> Reader<'f> {
             external_perimeter_width: self.external_perimeter_width,
             target_machine: self.target_machine,
             layer_spans: self.layer_spans,
+            tools: self.tools,
         })
     }
 }

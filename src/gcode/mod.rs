@@ -4,6 +4,7 @@
 pub mod assemble;
 mod cura_settings;
 pub mod emit;
+pub mod extruders;
 pub mod machine;
 pub mod mandrel;
 pub mod placement;
@@ -11,6 +12,7 @@ mod plain_move;
 mod plain_run;
 pub mod printed;
 pub mod scan;
+pub mod tool_switch;
 pub mod walls;
 
 pub use mandrel::{Dialect, GcodeError, Mandrel};

@@ -25,11 +25,12 @@ use crate::Error;
 use crate::gcode::Mandrel;
 use crate::gcode::assemble::{Combined, PrintSettings, combine};
 use crate::gcode::mandrel::Bed;
+use crate::gcode::tool_switch::{SwitchPlan, ToolSwitch};
 use crate::mesh::{Frame, Mesh, PlanarIndex};
 use crate::pattern::{Footprint, Pattern};
 use crate::projection::{Course, Layer, LayerPlan, MAX_POINTS, Stacking, stack_layers};
 use glam::{DVec2, DVec3};
-use report::{Laps, MandrelReport, Timings};
+use report::{Laps, MandrelReport, Timings, ToolReport};
 use std::ops::Range;
 use std::time::Instant;
 
@@ -39,6 +40,17 @@ const TRAVEL_CLEARANCE_MM: f64 = 1.0;
 /// The way a 3-axis printer's head looks: straight down its vertical axis, whatever direction
 /// the pattern is cast along.
 const HEAD_AXIS_DOWN: DVec3 = DVec3::NEG_Z;
+
+/// The switch to `options.tool`, if it is not the mandrel's own.
+fn switch_plan<'a>(mandrel: &'a Mandrel, options: &Options, gcode: &'a [u8], layer_z: f64) -> SwitchPlan<'a> {
+    SwitchPlan {
+        mandrel,
+        to: options.tool.unwrap_or(mandrel.state.tool),
+        to_temperature: options.tool_temp,
+        layer_z,
+        end_code: &gcode[mandrel.insertion..],
+    }
+}
 
 /// A worked-out job: everything the combined file needs, computed before a byte of it is
 /// written.
@@ -111,6 +123,9 @@ impl Job {
         let (mandrel, (index, vertical)) = read_and_index(gcode, mesh, frame, options, pass, &mut timings)?;
         let mut laps = Laps::start();
         let print = Print::settle(options, &mandrel)?;
+        // A tool the machine lacks, or one whose temperature is unknown, is refused before the work.
+        let tool_error = |source| Error::Tool { path: options.names.gcode.clone(), source };
+        switch_plan(&mandrel, options, gcode, 0.0).make().map_err(tool_error)?;
         let mut report = Report {
             triangles: mesh.triangles.len(),
             degenerate_triangles: mesh.degenerate_dropped,
@@ -143,7 +158,13 @@ impl Job {
         laps.lap(&mut job.report.timings.project_s);
         if job.refusal.is_none() {
             job.check_the_bed(options)?;
-            job.emit(patterns, options);
+            let first_layer_z = job
+                .layers
+                .first()
+                .map_or(0.0, |l| l.paths.iter().flatten().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max));
+            let switch = switch_plan(&job.mandrel, options, gcode, first_layer_z).make().map_err(tool_error)?;
+            job.report.tool = switch.as_ref().map(ToolReport::of);
+            job.emit(patterns, options, switch.as_ref());
         }
         laps.lap(&mut job.report.timings.emit_s);
         job.report.timings.total_s = started.elapsed().as_secs_f64();
@@ -266,7 +287,7 @@ impl Job {
     }
 
     /// The new layers' G-code and the header's changes, in memory.
-    fn emit(&mut self, patterns: &[Pattern], options: &Options) {
+    fn emit(&mut self, patterns: &[Pattern], options: &Options, switch: Option<&ToolSwitch>) {
         let p = &self.print;
         let settings = PrintSettings {
             layer_height: p.layer_height,
@@ -280,7 +301,7 @@ impl Job {
             let specs: Vec<&str> = patterns.iter().map(|p| p.spec()).collect();
             let (layers, strategy) = (self.layers.len(), options.layer_strategy);
             let note = format!("{layers} layer(s) of {}, layer strategy {strategy}", specs.join(" + "));
-            combine(&self.mandrel, &self.layers, &settings, &note)
+            combine(&self.mandrel, &self.layers, &settings, &note, switch)
         });
         if let Some(combined) = &self.combined {
             let r = &mut self.report;

@@ -87,6 +87,10 @@ pub struct Options {
     pub min_gap: Option<f64>,
     /// Each first-layer bead as tall as the gap down to the printed steps.
     pub fill_steps: bool,
+    /// The extruder that prints the patterns (0 for `T0`): the mandrel's last when `None`.
+    pub tool: Option<u8>,
+    /// That extruder's print temperature (°C): the slicer's for it when `None`.
+    pub tool_temp: Option<f64>,
 }
 
 impl Default for Options {
@@ -112,6 +116,8 @@ impl Default for Options {
             order: PathOrder::Nearest,
             min_gap: None,
             fill_steps: false,
+            tool: None,
+            tool_temp: None,
         }
     }
 }

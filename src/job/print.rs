@@ -40,7 +40,9 @@ impl Print {
             }
         };
         let line_width = positive("line-width", options.line_width.or(file_says.line_width).unwrap_or(0.4))?;
-        let filament = options.filament_diameter.or(file_says.filament_diameter);
+        // The pattern's extruder may hold another filament than the mandrel's.
+        let tool_says = options.tool.and_then(|tool| mandrel.extruder(tool).filament_diameter);
+        let filament = options.filament_diameter.or(tool_says).or(file_says.filament_diameter);
         let filament_diameter = positive("filament-diameter", filament.unwrap_or(1.75))?;
         // The hotend melts so much a second: past it, the pattern is printed slower.
         let max_flow = positive("max-flow", options.max_flow)?;

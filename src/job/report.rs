@@ -83,7 +83,35 @@ pub struct Report {
     pub fit_z: Option<crate::gcode::placement::ZFit>,
     pub fit_samples: Option<usize>,
     pub fit_misfit: Option<usize>,
+    /// The switch to the pattern's own extruder, when it is not the mandrel's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tool: Option<ToolReport>,
     pub timings: Timings,
+}
+
+/// Which extruder printed the pattern, and how the block switched to it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ToolReport {
+    /// The pattern's extruder, and the mandrel's at the insertion.
+    pub tool: u8,
+    pub from: u8,
+    pub temperature: f64,
+    /// Added to the block's X and Y for the nozzles' offset, where the slicer offsets coordinates.
+    pub shift: [f64; 2],
+    /// Whether the block switches back for the mandrel's end code.
+    pub switches_back: bool,
+}
+
+impl ToolReport {
+    pub fn of(switch: &crate::gcode::tool_switch::ToolSwitch) -> Self {
+        ToolReport {
+            tool: switch.to,
+            from: switch.from,
+            temperature: switch.to_temperature,
+            shift: switch.shift.to_array(),
+            switches_back: !switch.switch_out.is_empty(),
+        }
+    }
 }
 
 /// Where the run's time went, stage by stage, in seconds. The mesh is read and indexed while the

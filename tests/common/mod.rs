@@ -58,6 +58,8 @@ impl Oracle {
 pub struct Move {
     /// 0-based line number in the file.
     pub line: usize,
+    /// The extruder that made it, as the last `T<n>` chose.
+    pub tool: u8,
     pub rapid: bool,
     pub from: [f64; 3],
     pub to: [f64; 3],
@@ -84,6 +86,7 @@ impl Move {
 pub fn moves(text: &str) -> Vec<Move> {
     let (mut pos, mut e) = ([0.0f64; 3], 0.0f64);
     let (mut rel_xyz, mut rel_e) = (false, false);
+    let mut tool = 0u8;
     let mut out = Vec::new();
     for (line, raw) in text.lines().enumerate() {
         let code = raw.split(';').next().unwrap().trim();
@@ -109,13 +112,14 @@ pub fn moves(text: &str) -> Vec<Move> {
                     None => 0.0,
                 };
                 e += de;
-                out.push(Move { line, rapid: *g == 0.0, from, to: pos, de });
+                out.push(Move { line, tool, rapid: *g == 0.0, from, to: pos, de });
             }
             Some(('G', g)) if *g == 90.0 => rel_xyz = false,
             Some(('G', g)) if *g == 91.0 => rel_xyz = true,
             Some(('G', g)) if *g == 92.0 => e = get('E').unwrap_or(e),
             Some(('M', m)) if *m == 82.0 => rel_e = false,
             Some(('M', m)) if *m == 83.0 => rel_e = true,
+            Some(('T', t)) => tool = *t as u8,
             _ => {}
         }
     }

@@ -47,17 +47,29 @@ pub fn public_mesh(name: &str, file: &str, transform: &[&str]) -> PathBuf {
 /// `stl` sliced by CuraEngine for the Ender-3 with `settings` (`key=value`, global: CuraEngine's
 /// command line reads no profile formulas, so each is the leaf setting itself).
 pub fn cura(name: &str, stl: &Path, settings: &[&str]) -> PathBuf {
+    cura_machine(name, "creality_ender3", &[(0, stl)], settings)
+}
+
+/// `meshes` sliced by CuraEngine for Debian's Cura definition `machine`, each on its extruder
+/// (`-e N` before its `-l`), with `settings`.
+pub fn cura_machine(name: &str, machine: &str, meshes: &[(u8, &Path)], settings: &[&str]) -> PathBuf {
     once(&slices_dir().join(format!("{name}.gcode")), |out| {
         let defs = "/usr/share/cura/resources/definitions";
         let mut command = Command::new("CuraEngine");
-        command
-            .env("CURA_ENGINE_SEARCH_PATH", format!("{defs}:/usr/share/cura/resources/extruders"))
-            .current_dir(stl.parent().unwrap())
-            .args(["slice", "-j", &format!("{defs}/creality_ender3.def.json")]);
+        command.env("CURA_ENGINE_SEARCH_PATH", format!("{defs}:/usr/share/cura/resources/extruders")).args([
+            "slice",
+            "-j",
+            &format!("{defs}/{machine}.def.json"),
+        ]);
         for s in settings {
             command.args(["-s", s]);
         }
-        command.arg("-o").arg(out).arg("-l").arg(stl.file_name().unwrap());
+        command.arg("-o").arg(out);
+        // From the meshes' folder, so that each `;MESH:` comment names only its file.
+        command.current_dir(meshes[0].1.parent().unwrap());
+        for (extruder, stl) in meshes {
+            command.arg(format!("-e{extruder}")).arg("-l").arg(stl.file_name().unwrap());
+        }
         run(&mut command, "CuraEngine");
     })
 }
@@ -66,18 +78,19 @@ pub fn cura(name: &str, stl: &Path, settings: &[&str]) -> PathBuf {
 pub fn prusa(name: &str, stl: &Path, options: &[&str]) -> PathBuf {
     once(&slices_dir().join(format!("{name}.gcode")), |out| {
         let mut command = Command::new("prusa-slicer");
-        command.args([
-            "--export-gcode",
-            "--bed-shape",
-            "0x0,235x0,235x235,0x235",
-            "--nozzle-diameter",
-            "0.4",
-            "--filament-diameter",
-            "1.75",
-            "--center",
-            "117.5,117.5",
-        ]);
+        command.args(["--export-gcode", "--bed-shape", "0x0,235x0,235x235,0x235", "--center", "117.5,117.5"]);
+        // PrusaSlicer appends a list option given twice: these only where `options` leave them.
+        for (key, value) in [("--nozzle-diameter", "0.4"), ("--filament-diameter", "1.75")] {
+            if !options.contains(&key) {
+                command.args([key, value]);
+            }
+        }
         command.args(options).arg("-o").arg(out).arg(stl);
         run(&mut command, "prusa-slicer");
     })
+}
+
+/// A file of the tests' own making in target/slices, made once by `make(temporary path)`.
+pub fn made(name: &str, make: impl FnOnce(&Path)) -> PathBuf {
+    once(&slices_dir().join(name), make)
 }

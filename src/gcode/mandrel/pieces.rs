@@ -231,12 +231,12 @@ impl<'f> Reader<'f> {
         let (mut spans, walls) = (std::mem::take(&mut later.layer_spans), std::mem::take(&mut later.outer_walls));
         self.layer_spans.append(&mut spans);
         self.outer_walls.append(walls);
+        self.tools.append(std::mem::take(&mut later.tools));
         self.time.append(&mut later.time);
         self.settings_text.push_str(&later.settings_text);
         self.prusa_stats.times.append(&mut later.prusa_stats.times);
         self.prusa_settings.extend(later.prusa_settings.drain());
-        // The last retraction is the file's: the later piece's, if it made one.
-        self.retraction = later.retraction.or(self.retraction);
+        self.retractions.append(std::mem::take(&mut later.retractions));
         let Carried { in_layers: _, state, outer_wall, want_first_z, prusa, in_prusa_config, fan_off_at } =
             later.carried();
         (self.state, self.outer_wall, self.want_first_z) = (state, outer_wall, want_first_z);

@@ -1,0 +1,229 @@
+//! The machine's extruders as the file tells of them: how many there are, and each one's figures
+//! for printing and for switching to it, from the slicer's own settings (Cura's `;SETTING_3`
+//! stacks, one per extruder; PrusaSlicer's config block, whose per-extruder values are lists).
+
+use super::mandrel::{Dialect, Mandrel};
+use glam::DVec2;
+
+/// Cura's default `material_standby_temperature` (fdmprinter.def.json), for a file whose settings
+/// do not change it.
+const CURA_STANDBY_C: f64 = 150.0;
+/// Cura's default switch retraction: `machine_heat_zone_length`, 16 mm, at 20 mm/s.
+const CURA_SWITCH_RETRACTION: (f64, f64) = (16.0, 20.0);
+/// PrusaSlicer's default `retract_length_toolchange` and `retract_speed`.
+const PRUSA_SWITCH_RETRACTION: (f64, f64) = (10.0, 40.0);
+
+/// How many extruders the machine has, as far as the file shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ToolCount {
+    pub count: usize,
+    /// The file states the count; otherwise it only shows at least `count`.
+    pub exact: bool,
+    /// What says so, for messages.
+    pub told_by: &'static str,
+}
+
+impl std::fmt::Display for ToolCount {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let (n, last) = (self.count, self.count - 1);
+        match (self.exact, n) {
+            (false, 1) => write!(f, "{} name no extruder but T0", self.told_by),
+            (true, _) => write!(f, "{} gives {n} extruder{} (T0–T{last})", self.told_by, if n == 1 { "" } else { "s" }),
+            (false, _) => {
+                write!(f, "{} show at least {n} extruders (T0–T{last}), and nothing gives more", self.told_by)
+            }
+        }
+    }
+}
+
+/// Where an extruder's print temperature comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TemperatureSource {
+    /// `--tool-temp`.
+    Given,
+    /// The slicer's settings for that extruder (`material_print_temperature`, `temperature`).
+    Settings,
+    /// The highest the mandrel's own `M104`/`M109` set it to.
+    Mandrel,
+}
+
+/// One extruder's figures, as the slicer set them; `None` where the file does not say.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Extruder {
+    pub tool: u8,
+    pub print_temperature: Option<(f64, TemperatureSource)>,
+    /// What the slicer leaves it at while another prints; `None` where it keeps it hot.
+    pub standby_temperature: Option<f64>,
+    pub filament_diameter: Option<f64>,
+    /// The nozzle's offset from the first, as the slicer subtracts it from the coordinates (zero
+    /// where the firmware applies it).
+    pub nozzle_offset: DVec2,
+    /// How far it retracts before a switch away from it, and at what feed (mm/min).
+    pub switch_retraction: (f64, f64),
+    /// Pushed beyond the switch retraction when it primes again.
+    pub extra_prime: f64,
+    /// The slicer's code for switching to it and away from it (Cura's extruder start and end
+    /// code, PrusaSlicer's filament start and end code), placeholders not yet filled.
+    pub start_code: Option<String>,
+    pub end_code: Option<String>,
+}
+
+impl Mandrel {
+    /// The machine's extruders: stated by the settings where the file has them, else at least
+    /// those its `T` commands name (CuraEngine writes a `T` only for a machine of several).
+    ///
+    /// ```
+    /// let root = env!("CARGO_MANIFEST_DIR");
+    /// let file = std::fs::read(format!("{root}/examples/saddle.gcode")).unwrap();
+    /// let tools = conformal::gcode::Mandrel::read(&file).unwrap().tool_count();
+    /// assert_eq!((tools.count, tools.exact), (1, false));
+    /// ```
+    pub fn tool_count(&self) -> ToolCount {
+        let named = 64 - self.tools.seen.leading_zeros() as usize;
+        match self.dialect {
+            Dialect::Cura if !self.extruder_settings.is_empty() => {
+                ToolCount { count: self.extruder_settings.len(), exact: true, told_by: "its ;SETTING_3 block" }
+            }
+            Dialect::PrusaSlicer if self.settings.contains_key("nozzle_diameter") => ToolCount {
+                count: self.settings["nozzle_diameter"].split(',').count(),
+                exact: true,
+                told_by: "its nozzle_diameter setting",
+            },
+            Dialect::Cura if named > 0 => ToolCount { count: named.max(2), exact: false, told_by: "its T commands" },
+            _ => ToolCount { count: named.max(1), exact: false, told_by: "its T commands and settings" },
+        }
+    }
+
+    /// A value for one extruder: its own Cura stack, or its place in a PrusaSlicer list (the
+    /// first where the list is shorter, as PrusaSlicer reads it).
+    pub fn extruder_value(&self, tool: u8, key: &str) -> Option<String> {
+        match self.dialect {
+            Dialect::Cura => self.extruder_settings.get(tool as usize).and_then(|s| s.get(key)).cloned(),
+            Dialect::PrusaSlicer => {
+                let list = self.settings.get(key)?;
+                let values = if list.trim_start().starts_with('"') { quoted_list(list) } else { plain_list(list) };
+                values.get(tool as usize).or(values.first()).cloned()
+            }
+        }
+    }
+
+    fn extruder_number(&self, tool: u8, key: &str) -> Option<f64> {
+        self.extruder_value(tool, key)?.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+    }
+
+    /// Extruder `tool`'s figures.
+    pub fn extruder(&self, tool: u8) -> Extruder {
+        let number = |key: &str| self.extruder_number(tool, key);
+        let hottest = self.tools.hottest.get(&tool).copied().filter(|&c| c > 0.0);
+        let (print, standby, diameter, offset, switch, extra, start, end) = match self.dialect {
+            Dialect::Cura => {
+                let offsets_in_coords = self.settings.get("machine_use_extruder_offset_to_offset_coords");
+                let offset = match offsets_in_coords.map(String::as_str) {
+                    Some("False" | "false") => DVec2::ZERO,
+                    _ => DVec2::new(
+                        number("machine_nozzle_offset_x").unwrap_or(0.0),
+                        number("machine_nozzle_offset_y").unwrap_or(0.0),
+                    ),
+                };
+                let amount = number("switch_extruder_retraction_amount").unwrap_or(CURA_SWITCH_RETRACTION.0);
+                let speed = number("switch_extruder_retraction_speed")
+                    .or(number("switch_extruder_retraction_speeds"))
+                    .unwrap_or(CURA_SWITCH_RETRACTION.1);
+                (
+                    number("material_print_temperature"),
+                    Some(number("material_standby_temperature").unwrap_or(CURA_STANDBY_C)),
+                    number("material_diameter"),
+                    offset,
+                    (amount, speed * 60.0),
+                    number("switch_extruder_extra_prime_amount").unwrap_or(0.0),
+                    self.extruder_value(tool, "machine_extruder_start_code").map(|c| unescape_cura(&c)),
+                    self.extruder_value(tool, "machine_extruder_end_code").map(|c| unescape_cura(&c)),
+                )
+            }
+            Dialect::PrusaSlicer => {
+                let temperature = number("temperature");
+                let ooze = self.settings.get("ooze_prevention").is_some_and(|v| v == "1");
+                let delta = number("standby_temperature_delta").unwrap_or(-5.0);
+                let offset = self.extruder_value(tool, "extruder_offset").and_then(|o| {
+                    let (x, y) = o.split_once('x')?;
+                    Some(DVec2::new(x.trim().parse().ok()?, y.trim().parse().ok()?))
+                });
+                let amount = number("retract_length_toolchange").unwrap_or(PRUSA_SWITCH_RETRACTION.0);
+                let speed = number("retract_speed").unwrap_or(PRUSA_SWITCH_RETRACTION.1);
+                (
+                    temperature,
+                    ooze.then(|| temperature.map(|t| t + delta)).flatten(),
+                    number("filament_diameter"),
+                    offset.unwrap_or(DVec2::ZERO),
+                    (amount, speed * 60.0),
+                    number("retract_restart_extra_toolchange").unwrap_or(0.0),
+                    self.extruder_value(tool, "start_filament_gcode"),
+                    self.extruder_value(tool, "end_filament_gcode"),
+                )
+            }
+        };
+        let print_temperature = match (print, hottest) {
+            (Some(c), _) => Some((c, TemperatureSource::Settings)),
+            (None, Some(c)) => Some((c, TemperatureSource::Mandrel)),
+            (None, None) => None,
+        };
+        Extruder {
+            tool,
+            print_temperature,
+            standby_temperature: standby,
+            filament_diameter: diameter,
+            nozzle_offset: offset,
+            switch_retraction: switch,
+            extra_prime: extra,
+            start_code: start.filter(|c| !c.trim().is_empty()),
+            end_code: end.filter(|c| !c.trim().is_empty()),
+        }
+    }
+}
+
+fn plain_list(list: &str) -> Vec<String> {
+    list.split(',').map(|v| v.trim().to_string()).collect()
+}
+
+/// PrusaSlicer's list of strings, `"a";"b"`, each with `\n`, `\"` and `\\` escaped.
+fn quoted_list(list: &str) -> Vec<String> {
+    let mut values = Vec::new();
+    let mut chars = list.trim().chars();
+    while let Some(c) = chars.next() {
+        if c != '"' {
+            continue;
+        }
+        let mut value = String::new();
+        while let Some(c) = chars.next() {
+            match c {
+                '"' => break,
+                '\\' => match chars.next() {
+                    Some('n') => value.push('\n'),
+                    Some('r') => value.push('\r'),
+                    Some(other) => value.push(other),
+                    None => {}
+                },
+                c => value.push(c),
+            }
+        }
+        values.push(value);
+    }
+    values
+}
+
+/// A Cura setting's text as the printer gets it: the INI keeps newlines as `\n`.
+fn unescape_cura(code: &str) -> String {
+    code.replace("\\n", "\n")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prusa_lists_are_read_per_extruder_and_fall_back_to_the_first() {
+        assert_eq!(quoted_list(r#""; one\nG1 E1";"two \"q\"""#), ["; one\nG1 E1", "two \"q\""]);
+        assert_eq!(plain_list("210, 235"), ["210", "235"]);
+    }
+}

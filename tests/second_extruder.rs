@@ -1,0 +1,307 @@
+//! The pattern in its own material: `--tool N` prints it with another extruder, switching as the
+//! mandrel's slicer switches. Real two-extruder slices, made on demand: CuraEngine 4.13 for
+//! Debian's Creality CR-X (Marlin, two extruders) and Ultimaker S5 (Griffin), and PrusaSlicer 2.5
+//! with two extruders and a `toolchange_gcode` of placeholders. Each output is read back here by
+//! this file's own interpreter (tests/common's `moves`, which follows `T`), not by the library.
+
+mod common;
+
+use common::slices::{cura_machine, made, prusa};
+use common::{Move, Oracle, PRUSA_REWRITTEN, REWRITTEN, block_lines, conformal, moves, repo};
+use std::path::{Path, PathBuf};
+
+const PATTERN: &str = "hilbert:order=3,size=8";
+
+/// The dome the CR-X prints on extruder 0.
+fn crx_dome() -> PathBuf {
+    cura_machine("crx_dome", "creality_cr-x", &[(0, &repo("tests/fixtures/dome_small.stl"))], &[])
+}
+
+/// A 10 mm cube beside the dome, corner at (25, −5) in the dome's coordinates.
+fn side_cube() -> PathBuf {
+    made("side_cube.stl", |out| {
+        let quad = |a: [f32; 3], b: [f32; 3], c: [f32; 3], d: [f32; 3]| [[a, b, c], [a, c, d]];
+        let v = |i: f32, j: f32, k: f32| [25.0 + 10.0 * i, -5.0 + 10.0 * j, 10.0 * k];
+        let faces = [
+            quad(v(0., 0., 0.), v(0., 1., 0.), v(1., 1., 0.), v(1., 0., 0.)),
+            quad(v(0., 0., 1.), v(1., 0., 1.), v(1., 1., 1.), v(0., 1., 1.)),
+            quad(v(0., 0., 0.), v(1., 0., 0.), v(1., 0., 1.), v(0., 0., 1.)),
+            quad(v(1., 0., 0.), v(1., 1., 0.), v(1., 1., 1.), v(1., 0., 1.)),
+            quad(v(1., 1., 0.), v(0., 1., 0.), v(0., 1., 1.), v(1., 1., 1.)),
+            quad(v(0., 1., 0.), v(0., 0., 0.), v(0., 0., 1.), v(0., 1., 1.)),
+        ];
+        write_stl(out, faces.iter().flatten().copied());
+    })
+}
+
+fn write_stl(path: &Path, triangles: impl Iterator<Item = [[f32; 3]; 3]>) {
+    let triangles: Vec<stl_io::Triangle> = triangles
+        .map(|t| stl_io::Triangle { normal: stl_io::Normal::new([0.0; 3]), vertices: t.map(stl_io::Vertex::new) })
+        .collect();
+    stl_io::write_stl(&mut std::fs::File::create(path).unwrap(), triangles.iter()).unwrap();
+}
+
+/// The plate as one mesh: the dome and the cube, as the slicer placed them together.
+fn plate() -> PathBuf {
+    made("dome_and_cube.stl", |out| {
+        let read = |p: &Path| {
+            let mesh = stl_io::read_stl(&mut std::fs::File::open(p).unwrap()).unwrap();
+            mesh.faces.iter().map(|f| f.vertices.map(|v| mesh.vertices[v].0)).collect::<Vec<_>>()
+        };
+        let (dome, cube) = (read(&repo("tests/fixtures/dome_small.stl")), read(&side_cube()));
+        write_stl(out, dome.into_iter().chain(cube));
+    })
+}
+
+/// The dome on extruder 0 and the cube on extruder 1: a mandrel that uses both.
+fn crx_two_tools() -> PathBuf {
+    let dome = made("dome_small.stl", |out| {
+        std::fs::copy(repo("tests/fixtures/dome_small.stl"), out).unwrap();
+    });
+    cura_machine("crx_two_tools", "creality_cr-x", &[(0, &dome), (1, &side_cube())], &[])
+}
+
+struct Run {
+    input: String,
+    output: String,
+    report: serde_json::Value,
+}
+
+fn filter(gcode: &Path, mesh: &Path, args: &[&str]) -> Run {
+    filter_with(PATTERN, gcode, mesh, args)
+}
+
+fn filter_with(pattern: &str, gcode: &Path, mesh: &Path, args: &[&str]) -> Run {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report.json");
+    let out = conformal()
+        .args(["--mesh", mesh.to_str().unwrap(), "--pattern", pattern, "--report", report.to_str().unwrap()])
+        .args(args)
+        .arg(gcode)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    Run {
+        input: std::fs::read_to_string(gcode).unwrap(),
+        output: String::from_utf8(out.stdout).unwrap(),
+        report: serde_json::from_slice(&std::fs::read(report).unwrap()).unwrap(),
+    }
+}
+
+/// A line's code, upper-cased words without its comment.
+fn words(line: &str) -> Vec<String> {
+    line.split(';').next().unwrap().split_whitespace().map(str::to_ascii_uppercase).collect()
+}
+
+/// `M104`/`M109` for `tool` (named, or the active one): its S, and whether it waits.
+fn temperature_for(line: &str, tool: u8, active: u8) -> Option<(f64, bool)> {
+    let w = words(line);
+    let code = w.first()?;
+    if code != "M104" && code != "M109" {
+        return None;
+    }
+    let named = w.iter().find_map(|x| x.strip_prefix('T')).map(|t| t.parse::<u8>().unwrap());
+    let s = w.iter().find_map(|x| x.strip_prefix('S'))?.parse().ok()?;
+    (named.unwrap_or(active) == tool).then_some((s, code == "M109"))
+}
+
+/// What must-show 1 asks of a two-tool block, read from the output alone: the switch to `tool`
+/// first, its temperature reached before it extrudes, the mandrel's extruder set to `standby`,
+/// every extrusion by `tool` with E counted afresh, the end code as before, and the pattern a
+/// layer height above the mesh.
+fn check_two_tool_block(run: &Run, mesh: &Path, tool: u8, temperature: f64, standby: Option<f64>) {
+    let block = block_lines(&run.input, &run.output);
+    let lines: Vec<&str> = run.output.lines().collect();
+    let all = moves(&run.output);
+    let from = all.iter().rfind(|m| m.line < block.start).map_or(0, |m| m.tool);
+    assert_ne!(from, tool, "the mandrel ends on another extruder");
+    let in_block: Vec<&Move> = all.iter().filter(|m| block.contains(&m.line)).collect();
+    let extrusions: Vec<&&Move> = in_block.iter().filter(|m| m.de > 0.0 && m.xy_length() > 0.0).collect();
+    assert!(extrusions.len() > 50, "only {} extrusions", extrusions.len());
+    let first_extrusion = extrusions[0].line;
+    // The switch comes first: the block's first T is the pattern's tool, before any extrusion.
+    let switch = (block.start..first_extrusion)
+        .find(|&i| words(lines[i]).first().is_some_and(|w| w.starts_with('T')))
+        .expect("a T command before the block extrudes");
+    assert_eq!(words(lines[switch])[0], format!("T{tool}"));
+    // Heated and waited for, before its first extrusion.
+    let waited = (block.start..first_extrusion)
+        .filter_map(|i| temperature_for(lines[i], tool, if i > switch { tool } else { from }))
+        .any(|(s, wait)| wait && s == temperature);
+    assert!(waited, "no M109 for T{tool} at {temperature} before it extrudes");
+    if let Some(standby) = standby {
+        let set = (block.start..first_extrusion).filter_map(|i| temperature_for(lines[i], from, from));
+        assert!(set.clone().any(|(s, _)| s == standby), "T{from} is not set to standby {standby}");
+    }
+    for m in &extrusions {
+        assert_eq!(m.tool, tool, "line {}: extruded by T{}", m.line + 1, m.tool);
+    }
+    // E counted for the new tool alone: G92 E0 after the switch, so its extrusions count from 0.
+    let reset =
+        (switch..first_extrusion).any(|i| words(lines[i]) == ["G92", "E0.00000"] || words(lines[i]) == ["G92", "E0"]);
+    assert!(reset || run.input.contains("\nM83"), "E is not reset for T{tool}");
+    // The end code runs as before: its lines as they were, on the mandrel's extruder where it
+    // moves filament, from the filament position it had.
+    let in_lines: Vec<&str> = run.input.lines().collect();
+    assert_eq!(lines.len() - block.end, in_lines.len() - block.start);
+    for (a, b) in in_lines[block.start..].iter().zip(&lines[block.end..]) {
+        let rewritten = REWRITTEN.iter().chain(&PRUSA_REWRITTEN).any(|p| a.starts_with(p));
+        assert!(a == b || rewritten, "the end code's {a:?} became {b:?}");
+    }
+    // The mandrel's extruder is primed back to where the mandrel left its filament.
+    let filament =
+        |ms: &[Move], upto: usize, t: u8| ms.iter().filter(|m| m.line < upto && m.tool == t).map(|m| m.de).sum::<f64>();
+    let (before, after) = (filament(&moves(&run.input), block.start, from), filament(&all, block.end, from));
+    if run.report["tool"]["switches_back"] == true {
+        assert!(
+            (before - after).abs() < 1e-6,
+            "T{from}'s filament stands {:.5} mm off where the mandrel left it",
+            after - before
+        );
+    }
+    let end_tool = all.iter().find(|m| m.line >= block.end && m.de != 0.0).map(|m| m.tool);
+    if let Some(end_tool) = end_tool {
+        assert_eq!(end_tool, from, "the end code's filament moves are not on T{from}");
+    }
+    // The pattern a layer height above the mesh, as for one tool.
+    let oracle = Oracle::load(mesh.to_str().unwrap());
+    let offset: Vec<f64> = run.report["offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let shift: Vec<f64> = run.report["tool"]["shift"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let layer_height: f64 = run
+        .input
+        .lines()
+        .find_map(|l| l.strip_prefix(";Layer height:").or(l.strip_prefix("; layer_height =")))
+        .expect("the slice states its layer height")
+        .trim()
+        .parse()
+        .unwrap();
+    for m in &extrusions {
+        let [x, y, z] = m.to;
+        let surface =
+            oracle.top_z(x - shift[0] - offset[0], y - shift[1] - offset[1]).expect("over the mesh") + offset[2];
+        assert!(
+            (z - surface - layer_height).abs() <= 0.03,
+            "line {}: {:.3} mm above the mesh",
+            m.line + 1,
+            z - surface
+        );
+    }
+}
+
+#[test]
+fn marlin_two_extruders_pattern_on_t1() {
+    let gcode = crx_dome();
+    let run = filter(&gcode, &repo("tests/fixtures/dome_small.stl"), &["--tool", "1", "--tool-temp", "230"]);
+    check_two_tool_block(&run, &repo("tests/fixtures/dome_small.stl"), 1, 230.0, Some(150.0));
+    assert_eq!(run.report["tool"]["from"], 0);
+    assert_eq!(run.report["tool"]["switches_back"], true);
+}
+
+#[test]
+fn a_mandrel_on_both_tools_takes_the_pattern_on_either() {
+    let gcode = crx_two_tools();
+    let input = std::fs::read_to_string(&gcode).unwrap();
+    let last = moves(&input).last().unwrap().tool;
+    // The slice ends on one extruder; the pattern goes on the other with a switch, and on the same
+    // with none. Its temperature is the one the mandrel printed that extruder at.
+    let other = 1 - last;
+    // Over the dome, which CuraEngine stood at the bed's centre as it stands at the STL's origin.
+    let over_the_dome = format!("{PATTERN},center=150,150");
+    let run = filter_with(&over_the_dome, &gcode, &plate(), &["--tool", &other.to_string()]);
+    let hottest = input
+        .lines()
+        .scan(0u8, |active, line| {
+            if let Some(t) = words(line).first().and_then(|w| w.strip_prefix('T')).and_then(|t| t.parse().ok()) {
+                *active = t;
+            }
+            Some(temperature_for(line, other, *active))
+        })
+        .flatten()
+        .map(|(s, _)| s)
+        .fold(0.0, f64::max);
+    assert!(hottest > 0.0);
+    check_two_tool_block(&run, &plate(), other, hottest, Some(150.0));
+    let same = filter_with(&over_the_dome, &gcode, &plate(), &["--tool", &last.to_string()]);
+    assert!(same.report.get("tool").is_none());
+    let block = block_lines(&same.input, &same.output);
+    assert!(
+        same.output
+            .lines()
+            .skip(block.start)
+            .take(block.len())
+            .all(|l| !words(l).first().is_some_and(|w| w.starts_with('T')))
+    );
+}
+
+#[test]
+fn a_tool_the_machine_lacks_is_refused_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.gcode");
+    for (gcode, mesh, tool, says) in [
+        (crx_dome(), repo("tests/fixtures/dome_small.stl"), "3", "no extruder T3"),
+        (repo("examples/saddle.gcode"), repo("examples/saddle.stl"), "1", "no extruder T1"),
+    ] {
+        let result = conformal()
+            .args(["--mesh", mesh.to_str().unwrap(), "--pattern", PATTERN, "--tool", tool, "--tool-temp", "230"])
+            .arg(&gcode)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(!result.status.success() && result.stdout.is_empty() && !out.exists(), "{stderr}");
+        assert!(stderr.contains(says) && stderr.contains(gcode.file_name().unwrap().to_str().unwrap()), "{stderr}");
+    }
+    // Without a temperature for a tool the file never heats, it asks for one.
+    let result = conformal()
+        .args(["--mesh", "tests/fixtures/dome_small.stl", "--pattern", PATTERN, "--tool", "1"])
+        .arg(crx_dome())
+        .current_dir(repo(""))
+        .output()
+        .unwrap();
+    assert!(!result.status.success() && String::from_utf8_lossy(&result.stderr).contains("--tool-temp"));
+}
+
+#[test]
+fn prusaslicer_switches_through_its_own_toolchange_code() {
+    let gcode = prusa(
+        "prusa_two_extruders",
+        &repo("tests/fixtures/dome_small.stl"),
+        &[
+            "--nozzle-diameter",
+            "0.4,0.4",
+            "--filament-diameter",
+            "1.75,2.85",
+            "--temperature",
+            "210,235",
+            "--retract-length-toolchange",
+            "10,12",
+            "--toolchange-gcode",
+            "; from [previous_extruder] to {next_extruder} at [layer_z]\nG1 Z{layer_z+2} F600\nT[next_extruder]",
+        ],
+    );
+    let run = filter(&gcode, &repo("tests/fixtures/dome_small.stl"), &["--tool", "1"]);
+    let block = block_lines(&run.input, &run.output);
+    let text: Vec<&str> = run.output.lines().skip(block.start).take(block.len()).collect();
+    let at = text.iter().position(|l| l.starts_with("; from 0 to 1 at ")).expect("the toolchange code, filled in");
+    let layer_z: f64 = text[at].rsplit(' ').next().unwrap().parse().unwrap();
+    let lifted = ((layer_z + 2.0) * 1000.0).round() / 1000.0;
+    assert_eq!(text[at + 1], format!("G1 Z{lifted} F600"));
+    assert_eq!(text[at + 2], "T1");
+    assert_eq!(text.iter().filter(|l| **l == "T1").count(), 1, "the code's own T1, not a second");
+    // Its temperature from the list; its filament, 2.85 mm, feeds (1.75/2.85)² of T0's E a mm.
+    check_two_tool_block(&run, &repo("tests/fixtures/dome_small.stl"), 1, 235.0, None);
+    let e_per_mm = |run: &Run| {
+        let block = block_lines(&run.input, &run.output);
+        let m = moves(&run.output)
+            .into_iter()
+            .find(|m| block.contains(&m.line) && m.de > 0.0 && m.xy_length() > 0.1)
+            .unwrap();
+        m.de / m.length()
+    };
+    let on_t0 = filter(&gcode, &repo("tests/fixtures/dome_small.stl"), &[]);
+    let ratio = e_per_mm(&run) / e_per_mm(&on_t0);
+    assert!((ratio - (1.75f64 / 2.85).powi(2)).abs() < 2e-3, "E per mm ratio {ratio}");
+    let back = text.iter().position(|l| l.starts_with("; from 1 to 0 at "));
+    assert!(back.is_some(), "switched back through the same code for the end code");
+}
