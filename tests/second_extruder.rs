@@ -62,6 +62,7 @@ fn crx_two_tools() -> PathBuf {
 }
 
 struct Run {
+    args: Vec<String>,
     input: String,
     output: String,
     report: serde_json::Value,
@@ -82,6 +83,7 @@ fn filter_with(pattern: &str, gcode: &Path, mesh: &Path, args: &[&str]) -> Run {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     Run {
+        args: args.iter().map(|a| a.to_string()).collect(),
         input: std::fs::read_to_string(gcode).unwrap(),
         output: String::from_utf8(out.stdout).unwrap(),
         report: serde_json::from_slice(&std::fs::read(report).unwrap()).unwrap(),
@@ -167,14 +169,10 @@ fn check_two_tool_block(run: &Run, mesh: &Path, tool: u8, temperature: f64, stan
     let oracle = Oracle::load(mesh.to_str().unwrap());
     let offset: Vec<f64> = run.report["offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     let shift: Vec<f64> = run.report["tool"]["shift"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-    let layer_height: f64 = run
-        .input
-        .lines()
-        .find_map(|l| l.strip_prefix(";Layer height:").or(l.strip_prefix("; layer_height =")))
-        .expect("the slice states its layer height")
-        .trim()
-        .parse()
-        .unwrap();
+    let given = run.args.iter().position(|a| a == "--layer-height").map(|i| run.args[i + 1].clone());
+    let stated =
+        run.input.lines().find_map(|l| l.strip_prefix(";Layer height:").or(l.strip_prefix("; layer_height =")));
+    let layer_height: f64 = given.as_deref().or(stated).expect("a layer height").trim().parse().unwrap();
     for m in &extrusions {
         let [x, y, z] = m.to;
         let surface =
@@ -304,4 +302,50 @@ fn prusaslicer_switches_through_its_own_toolchange_code() {
     assert!((ratio - (1.75f64 / 2.85).powi(2)).abs() < 2e-3, "E per mm ratio {ratio}");
     let back = text.iter().position(|l| l.starts_with("; from 1 to 0 at "));
     assert!(back.is_some(), "switched back through the same code for the end code");
+}
+
+#[test]
+fn griffin_gets_a_train_for_the_new_extruder() {
+    let gcode =
+        cura_machine("s5_dome", "ultimaker_s5", &[(0, &repo("tests/fixtures/dome_small.stl"))], &["layer_height=0.2"]);
+    // The command line's Griffin header states no layer height.
+    let args = ["--tool", "1", "--tool-temp", "225", "--layer-height", "0.2"];
+    let mut run = filter(&gcode, &repo("tests/fixtures/dome_small.stl"), &args);
+    let header = |text: &str| -> Vec<String> {
+        text.lines().take_while(|l| *l != ";END_OF_HEADER").map(str::to_string).collect()
+    };
+    let (before, after) = (header(&run.input), header(&run.output));
+    // The header's lines as they were, and the new extruder's train after the last, with the
+    // keys the mandrel's extruder has and figures of its own.
+    let train_1: Vec<&String> = after.iter().filter(|l| l.starts_with(";EXTRUDER_TRAIN.1.")).collect();
+    let last_train_0 = before.iter().rposition(|l| l.starts_with(";EXTRUDER_TRAIN.0.")).unwrap();
+    assert_eq!(after[..=last_train_0], before[..=last_train_0]);
+    assert_eq!(after[last_train_0 + 1..=last_train_0 + train_1.len()].iter().collect::<Vec<_>>(), train_1);
+    assert_eq!(after[last_train_0 + 1 + train_1.len()..], before[last_train_0 + 1..]);
+    assert!(train_1.iter().any(|l| *l == ";EXTRUDER_TRAIN.1.INITIAL_TEMPERATURE:225"), "{train_1:?}");
+    assert!(train_1.iter().any(|l| *l == ";EXTRUDER_TRAIN.1.NOZZLE.DIAMETER:0.4"), "{train_1:?}");
+    // The block itself, with those lines set aside.
+    run.output =
+        run.output.lines().filter(|l| !l.starts_with(";EXTRUDER_TRAIN.1.")).map(|l| format!("{l}\n")).collect();
+    check_two_tool_block(&run, &repo("tests/fixtures/dome_small.stl"), 1, 225.0, Some(150.0));
+}
+
+#[test]
+fn prusaslicer_statistics_count_each_extruder() {
+    let gcode = prusa(
+        "prusa_two_extruders_stats",
+        &repo("tests/fixtures/dome_small.stl"),
+        &["--nozzle-diameter", "0.4,0.4", "--filament-diameter", "1.75,1.75", "--temperature", "210,230"],
+    );
+    let run = filter(&gcode, &repo("tests/fixtures/dome_small.stl"), &["--tool", "1"]);
+    let stat = |text: &str, key: &str| -> Vec<f64> {
+        let line = text.lines().find_map(|l| l.strip_prefix(key)).unwrap();
+        line.split(',').map(|v| v.trim().parse().unwrap()).collect()
+    };
+    let (before, after) = (stat(&run.input, "; filament used [mm] ="), stat(&run.output, "; filament used [mm] ="));
+    // T0's figure as it was, and T1's the block's filament.
+    assert_eq!((before.len(), after.len()), (1, 2));
+    assert_eq!(after[0], before[0]);
+    let block_filament = run.report["filament_mm"].as_f64().unwrap();
+    assert!((after[1] - block_filament).abs() < 0.006, "{after:?} against {block_filament}");
 }

@@ -175,7 +175,8 @@ pub fn combine(
     }
     let seconds = w.seconds();
     let block = w.into_text();
-    let mut splices = header_splices(mandrel, layers.len(), seconds, filament_mm, layers);
+    let filament = (filament_mm, settings.filament_diameter);
+    let mut splices = header_splices(mandrel, layers.len(), seconds, filament, layers, switch);
     splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.into_bytes() });
     splices.sort_by_key(|s| s.range.start);
     Combined { splices, layers: layers.len(), extrusions, seconds, filament_mm }
@@ -202,12 +203,61 @@ fn replace(field: &HeaderField, text: String) -> Splice {
     Splice { range: field.value_range.clone(), bytes: text.into_bytes() }
 }
 
+/// `amount` added to the list's value at `rank`, or, where the extruder is not `listed`, a value
+/// of its own put in at its place.
+fn list_splice(fields: &[HeaderField], rank: usize, listed: bool, amount: f64, decimals: usize) -> Option<Splice> {
+    let number = |value: f64| format!("{value:.decimals$}");
+    match (listed, fields.get(rank)) {
+        (true, Some(field)) => Some(replace(field, number(field.value + amount))),
+        (true, None) => None,
+        (false, Some(field)) => {
+            let at = field.value_range.start;
+            Some(Splice { range: at..at, bytes: format!("{}, ", number(amount)).into_bytes() })
+        }
+        (false, None) => {
+            let at = fields.last()?.value_range.end;
+            Some(Splice { range: at..at, bytes: format!(", {}", number(amount)).into_bytes() })
+        }
+    }
+}
+
+/// Griffin's figures for the pattern's extruder: its train's volume grows by `volume` (mm³), or,
+/// where the print did not use it, it gets a train of its own, with the keys the mandrel's
+/// extruder's has.
+fn train_splices(mandrel: &Mandrel, tool: u8, switch: Option<&ToolSwitch>, volume: f64) -> Vec<Splice> {
+    let trains = &mandrel.extruder_trains;
+    let Some(last) = trains.last() else { return Vec::new() };
+    if let Some(train) = trains.iter().find(|t| t.tool == tool && t.key == "MATERIAL.VOLUME_USED") {
+        return match is_placeholder(&train.value) {
+            true => Vec::new(),
+            false => vec![replace(&train.value, format!("{:.2}", train.value.value + volume))],
+        };
+    }
+    let Some(switch) = switch.filter(|_| !trains.iter().any(|t| t.tool == tool)) else { return Vec::new() };
+    let eol = String::from_utf8_lossy(&mandrel.eol);
+    let nozzle = mandrel.extruder_value(tool, "machine_nozzle_size");
+    let mut lines = String::new();
+    for train in trains.iter().filter(|t| t.tool == switch.from) {
+        let value = match train.key.as_str() {
+            "INITIAL_TEMPERATURE" => format!("{}", switch.to_temperature.round()),
+            "MATERIAL.VOLUME_USED" => format!("{volume:.2}"),
+            "NOZZLE.DIAMETER" => nozzle.clone().unwrap_or_else(|| train.text.clone()),
+            "NOZZLE.NAME" => train.text.clone(),
+            // The material's GUID and the like name what conformal does not know.
+            _ => continue,
+        };
+        lines.push_str(&format!(";EXTRUDER_TRAIN.{tool}.{}:{value}{eol}", train.key));
+    }
+    vec![Splice { range: last.line_end..last.line_end, bytes: lines.into_bytes() }]
+}
+
 fn header_splices(
     mandrel: &Mandrel,
     new_layers: usize,
     seconds: f64,
-    filament_mm: f64,
+    (filament_mm, filament_diameter): (f64, f64),
     layers: &[Layer],
+    switch: Option<&ToolSwitch>,
 ) -> Vec<Splice> {
     let mut splices = Vec::new();
     if let Some(count) = &mandrel.layer_count {
@@ -216,21 +266,24 @@ fn header_splices(
     for time in mandrel.time.iter().filter(|f| !is_placeholder(f)) {
         splices.push(replace(time, format!("{}", (time.value + seconds).round() as i64)));
     }
-    if let Some(used) = mandrel.filament_used_m.as_ref().filter(|f| !is_placeholder(f)) {
-        splices.push(replace(used, format!("{:.5}", used.value + filament_mm / 1000.0)));
+    let tool = switch.map_or(mandrel.state.tool, |s| s.to);
+    let area = std::f64::consts::PI * 0.25 * filament_diameter.powi(2);
+    // Cura's command line writes one placeholder; the GUI a value for each extruder.
+    let used = &mandrel.filament_used_m;
+    if let Some(field) = used.get(tool as usize).filter(|f| used.len() > 1 || !is_placeholder(f)) {
+        splices.push(replace(field, format!("{:.5}", field.value + filament_mm / 1000.0)));
     }
-    if let Some(volume) = mandrel.volume_used.as_ref().filter(|f| !is_placeholder(f)) {
-        let area = std::f64::consts::PI * 0.25 * mandrel.setting("material_diameter").unwrap_or(2.85).powi(2);
-        splices.push(replace(volume, format!("{:.2}", volume.value + filament_mm * area)));
-    }
+    splices.extend(train_splices(mandrel, tool, switch, filament_mm * area));
+    // PrusaSlicer's, a value for each extruder the print uses, in their order.
+    let used_tools = match mandrel.tools.seen {
+        0 => 1,
+        seen => seen,
+    };
+    let rank = (used_tools & ((1u64 << tool) - 1)).count_ones() as usize;
     let stats = &mandrel.prusa_stats;
-    if let Some(used) = &stats.filament_mm {
-        splices.push(replace(used, format!("{:.2}", used.value + filament_mm)));
-    }
-    if let Some(volume) = &stats.filament_cm3 {
-        let area = std::f64::consts::PI * 0.25 * mandrel.setting("filament_diameter").unwrap_or(1.75).powi(2);
-        splices.push(replace(volume, format!("{:.2}", volume.value + filament_mm * area / 1000.0)));
-    }
+    let listed = used_tools & (1 << tool) != 0;
+    splices.extend(list_splice(&stats.filament_mm, rank, listed, filament_mm, 2));
+    splices.extend(list_splice(&stats.filament_cm3, rank, listed, filament_mm * area / 1000.0, 2));
     for time in &stats.times {
         splices.push(replace(time, dhms(time.value + seconds)));
     }

@@ -21,7 +21,7 @@ mod pieces;
 mod skim;
 
 pub use bed::Bed;
-pub use header::HeaderField;
+pub use header::{HeaderField, TrainLine};
 use skim::Deferred;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -105,13 +105,14 @@ pub struct SlicerDefaults {
     pub initial_layer_height: Option<f64>,
 }
 
-/// PrusaSlicer's statistics lines, rewritten to count the pattern.
+/// PrusaSlicer's statistics lines, rewritten to count the pattern: each a list with a value for
+/// each extruder the print uses, in their order.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PrusaStats {
     /// `; filament used [mm] =`
-    pub filament_mm: Option<HeaderField>,
+    pub filament_mm: Vec<HeaderField>,
     /// `; filament used [cm3] =`
-    pub filament_cm3: Option<HeaderField>,
+    pub filament_cm3: Vec<HeaderField>,
     /// `; estimated printing time (normal mode) =` and `(silent mode)`, as `1h 2m 3s`, in seconds.
     pub times: Vec<HeaderField>,
 }
@@ -131,10 +132,10 @@ pub struct Mandrel {
     pub layer_count: Option<HeaderField>,
     /// `;TIME:` (seconds) and Griffin's `;PRINT.TIME:`.
     pub time: Vec<HeaderField>,
-    /// `;Filament used:` in metres.
-    pub filament_used_m: Option<HeaderField>,
-    /// Griffin's `;EXTRUDER_TRAIN.0.MATERIAL.VOLUME_USED:` in mm³.
-    pub volume_used: Option<HeaderField>,
+    /// `;Filament used:` in metres, a value for each of the machine's extruders.
+    pub filament_used_m: Vec<HeaderField>,
+    /// Griffin's `;EXTRUDER_TRAIN.<n>.<KEY>:` lines, one per extruder the print uses.
+    pub extruder_trains: Vec<TrainLine>,
     /// `;MINX:`, `;MINY:`, `;MINZ:`, `;MAXX:`, `;MAXY:`, `;MAXZ:`.
     pub extent: [Option<HeaderField>; 6],
     pub last_layer: i64,
@@ -297,8 +298,8 @@ struct Reader<'f> {
     settings_text: String,
     layer_count: Option<HeaderField>,
     time: Vec<HeaderField>,
-    filament_used_m: Option<HeaderField>,
-    volume_used: Option<HeaderField>,
+    filament_used_m: Vec<HeaderField>,
+    extruder_trains: Vec<TrainLine>,
     extent: [Option<HeaderField>; 6],
     last_layer: Option<i64>,
     layers: usize,
@@ -486,7 +487,7 @@ impl<'f> Reader<'f> {
             layer_count: self.layer_count,
             time: self.time,
             filament_used_m: self.filament_used_m,
-            volume_used: self.volume_used,
+            extruder_trains: self.extruder_trains,
             extent: self.extent,
             last_layer,
             layers: self.layers,

@@ -2,7 +2,7 @@
 //! and `;SETTING_3`, PrusaSlicer's `;LAYER_CHANGE`, `;Z:`, end code, statistics and config block.
 
 use super::Reader;
-use super::header::{duration_field, field};
+use super::header::{duration_field, list_fields};
 use crate::gcode::scan::{self, Line};
 
 /// `;TYPE:` of the outermost wall: Cura, PrusaSlicer, OrcaSlicer and Bambu Studio.
@@ -28,12 +28,12 @@ impl Reader<'_> {
             let at = self.fan_off_at.unwrap_or(line.start);
             self.layer_end_at(at, line.ending(file).to_vec(), 0.0);
         } else if let Some(value) = scan::meta(line, b" filament used [mm] =") {
-            self.prusa_stats.filament_mm = field(line, value);
+            self.prusa_stats.filament_mm = list_fields(line, value);
             if self.last_layer.is_some() && self.layer_end.is_none() {
                 self.layer_end_at(line.start, line.ending(file).to_vec(), 0.0);
             }
         } else if let Some(value) = scan::meta(line, b" filament used [cm3] =") {
-            self.prusa_stats.filament_cm3 = field(line, value);
+            self.prusa_stats.filament_cm3 = list_fields(line, value);
         } else if let Some(value) = scan::meta(line, b" estimated printing time (normal mode) =")
             .or_else(|| scan::meta(line, b" estimated printing time (silent mode) ="))
         {
@@ -78,7 +78,7 @@ impl Reader<'_> {
         } else if let Some(value) = scan::meta(line, b"SETTING_3 ") {
             self.settings_text.push_str(&String::from_utf8_lossy(value));
         } else if in_header {
-            self.header(line);
+            self.header(line, line.end);
         }
     }
 }

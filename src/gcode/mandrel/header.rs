@@ -12,6 +12,19 @@ pub struct HeaderField {
     pub value: f64,
 }
 
+/// A Griffin header line about one extruder, `;EXTRUDER_TRAIN.1.MATERIAL.VOLUME_USED:240`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainLine {
+    pub tool: u8,
+    /// `MATERIAL.VOLUME_USED`, `INITIAL_TEMPERATURE`, …
+    pub key: String,
+    pub value: HeaderField,
+    /// Its text as written, for a key whose value is no number (`NOZZLE.NAME`).
+    pub text: String,
+    /// Where the line ends, its line ending included: new trains' lines go after the last.
+    pub line_end: usize,
+}
+
 pub(super) const EXTENT_KEYS: [&[u8]; 6] = [b"MINX:", b"MINY:", b"MINZ:", b"MAXX:", b"MAXY:", b"MAXZ:"];
 
 pub(super) fn field(line: &Line, value: &[u8]) -> Option<HeaderField> {
@@ -24,6 +37,23 @@ pub(super) fn field(line: &Line, value: &[u8]) -> Option<HeaderField> {
         value_range: line.start + offset..line.start + offset + number.len(),
         value: scan::parse_f64(number)?,
     })
+}
+
+/// A list of values, one per extruder (`1.2m, 0.35m`), each where it sits; empty unless every
+/// one is a number.
+pub(super) fn list_fields(line: &Line, value: &[u8]) -> Vec<HeaderField> {
+    value.split(|&b| b == b',').map(|item| field(line, item)).collect::<Option<Vec<_>>>().unwrap_or_default()
+}
+
+/// `<n>.<KEY>:<value>`, after `;EXTRUDER_TRAIN.`.
+fn train_line(line: &Line, rest: &[u8], line_end: usize) -> Option<TrainLine> {
+    let dot = rest.iter().position(|&b| b == b'.')?;
+    let colon = rest.iter().position(|&b| b == b':')?;
+    let tool = std::str::from_utf8(&rest[..dot]).ok()?.parse().ok()?;
+    let key = String::from_utf8_lossy(&rest[dot + 1..colon]).into_owned();
+    let text = &rest[colon + 1..];
+    let value = field(line, text).unwrap_or(HeaderField { value_range: 0..0, value: f64::NAN });
+    Some(TrainLine { tool, key, value, text: String::from_utf8_lossy(text).trim().to_string(), line_end })
 }
 
 /// A PrusaSlicer duration, `1d 2h 3m 4s` with leading units left out, as seconds.
@@ -48,7 +78,7 @@ pub(super) fn duration_field(line: &Line, value: &[u8]) -> Option<HeaderField> {
 }
 
 impl Reader<'_> {
-    pub(super) fn header(&mut self, line: &Line) {
+    pub(super) fn header(&mut self, line: &Line, line_end: usize) {
         if let Some(v) = scan::meta(line, b"TARGET_MACHINE.NAME:") {
             self.target_machine = Some(String::from_utf8_lossy(v).trim().to_string());
         } else if let Some(v) = scan::meta(line, b"LAYER_COUNT:") {
@@ -60,9 +90,9 @@ impl Reader<'_> {
         } else if let Some(v) = scan::meta(line, b"TIME:").or_else(|| scan::meta(line, b"PRINT.TIME:")) {
             self.time.extend(field(line, v));
         } else if let Some(v) = scan::meta(line, b"Filament used:") {
-            self.filament_used_m = field(line, v);
-        } else if let Some(v) = scan::meta(line, b"EXTRUDER_TRAIN.0.MATERIAL.VOLUME_USED:") {
-            self.volume_used = field(line, v);
+            self.filament_used_m = list_fields(line, v);
+        } else if let Some(v) = scan::meta(line, b"EXTRUDER_TRAIN.") {
+            self.extruder_trains.extend(train_line(line, v, line_end));
         } else if let Some(i) = EXTENT_KEYS.iter().position(|k| scan::meta(line, k).is_some()) {
             self.extent[i] = field(line, scan::meta(line, EXTENT_KEYS[i]).unwrap());
         }

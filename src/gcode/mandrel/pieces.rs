@@ -215,8 +215,8 @@ impl<'f> Reader<'f> {
     /// Whether every field the join does not carry over is as a reader starts it: statistics and
     /// widths are written where a later write replaces an earlier, and are left to one pass.
     fn holds_only_what_joins(&self) -> bool {
-        self.prusa_stats.filament_mm.is_none()
-            && self.prusa_stats.filament_cm3.is_none()
+        self.prusa_stats.filament_mm.is_empty()
+            && self.prusa_stats.filament_cm3.is_empty()
             && self.external_perimeter_width.is_none()
     }
 
