@@ -63,6 +63,7 @@ fn crx_two_tools() -> PathBuf {
 
 struct Run {
     args: Vec<String>,
+    stderr: String,
     input: String,
     output: String,
     report: serde_json::Value,
@@ -84,6 +85,7 @@ fn filter_with(pattern: &str, gcode: &Path, mesh: &Path, args: &[&str]) -> Run {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     Run {
         args: args.iter().map(|a| a.to_string()).collect(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
         input: std::fs::read_to_string(gcode).unwrap(),
         output: String::from_utf8(out.stdout).unwrap(),
         report: serde_json::from_slice(&std::fs::read(report).unwrap()).unwrap(),
@@ -191,6 +193,7 @@ fn marlin_two_extruders_pattern_on_t1() {
     let gcode = crx_dome();
     let run = filter(&gcode, &repo("tests/fixtures/dome_small.stl"), &["--tool", "1", "--tool-temp", "230"]);
     check_two_tool_block(&run, &repo("tests/fixtures/dome_small.stl"), 1, 230.0, Some(150.0));
+    assert!(run.stderr.contains("no extruder start or end code"), "{}", run.stderr);
     assert_eq!(run.report["tool"]["from"], 0);
     assert_eq!(run.report["tool"]["switches_back"], true);
 }
@@ -348,4 +351,52 @@ fn prusaslicer_statistics_count_each_extruder() {
     assert_eq!(after[0], before[0]);
     let block_filament = run.report["filament_mm"].as_f64().unwrap();
     assert!((after[1] - block_filament).abs() < 0.006, "{after:?} against {block_filament}");
+}
+
+/// The CR-X slice as Cura's GUI saves it, with the extruders' own settings changed from the
+/// profile in its `;SETTING_3` block (tests/fixtures/setting_3.py writes it as Cura does).
+fn crx_dome_saved_by_cura() -> PathBuf {
+    made("crx_dome_setting_3.gcode", |out| {
+        let status = std::process::Command::new("python3")
+            .arg(repo("tests/fixtures/setting_3.py"))
+            .arg(crx_dome())
+            .arg(out)
+            .args([
+                "g:machine_use_extruder_offset_to_offset_coords=True",
+                "e0:material_print_temperature=205",
+                "e0:material_standby_temperature=175",
+                "e0:switch_extruder_retraction_amount=12",
+                "e0:machine_extruder_end_code=;end of extruder {extruder_nr}\\nG91\\nG1 Z1 F600\\nG90",
+                "e1:material_print_temperature=230",
+                "e1:machine_nozzle_offset_x=10",
+                "e1:machine_extruder_start_code=;start of extruder {extruder_nr} at {material_print_temperature}",
+            ])
+            .status()
+            .unwrap();
+        assert!(status.success());
+    })
+}
+
+#[test]
+fn cura_settings_give_each_extruder_its_codes_temperatures_and_offset() {
+    let gcode = crx_dome_saved_by_cura();
+    let run = filter(&gcode, &repo("tests/fixtures/dome_small.stl"), &["--tool", "1"]);
+    // T1's temperature and T0's standby from their stacks; the coordinates moved for T1's nozzle.
+    check_two_tool_block(&run, &repo("tests/fixtures/dome_small.stl"), 1, 230.0, Some(175.0));
+    assert_eq!(run.report["tool"]["shift"], serde_json::json!([-10.0, 0.0]));
+    assert!(!run.stderr.contains("warning"), "{}", run.stderr);
+    let block = block_lines(&run.input, &run.output);
+    let text: Vec<&str> = run.output.lines().skip(block.start).take(block.len()).collect();
+    let end_code = text.iter().position(|l| *l == ";end of extruder 0").expect("T0's end code, filled in");
+    assert_eq!(text[end_code + 1..end_code + 4], ["G91", "G1 Z1 F600", "G90"]);
+    let switch = text.iter().position(|l| *l == "T1").unwrap();
+    assert!(end_code < switch && text[switch + 1] == ";start of extruder 1 at 230");
+    // T0 pulled back by its own switch retraction before the switch.
+    let moves = moves(&run.output);
+    let pulled: f64 = moves
+        .iter()
+        .filter(|m| block.contains(&m.line) && m.line < block.start + switch && m.tool == 0)
+        .map(|m| m.de)
+        .sum();
+    assert!((pulled + 12.0).abs() < 1e-6, "T0 pulled back {pulled}");
 }

@@ -35,17 +35,28 @@ pub fn parse(joined: &str) -> CuraSettings {
     }
 }
 
-/// The literal `[values]` of one INI stack into `settings`, over what is there.
+/// The literal `[values]` of one INI stack into `settings`, over what is there. As Python's
+/// configparser writes them, a value's further lines (a start code's) are indented.
 fn read_values(ini: &str, settings: &mut HashMap<String, String>) {
     let mut in_values = false;
-    for line in ini.lines() {
-        let line = line.trim();
+    let mut last: Option<String> = None;
+    for raw in ini.lines() {
+        let line = raw.trim();
+        if let (true, Some(key)) = (raw.starts_with([' ', '\t']) && !line.is_empty(), &last) {
+            if let Some(value) = settings.get_mut(key) {
+                value.push('\n');
+                value.push_str(line);
+            }
+            continue;
+        }
+        last = None;
         if line.starts_with('[') {
             in_values = line == "[values]";
         } else if let (true, Some((key, value))) = (in_values, line.split_once('=')) {
             let value = value.trim();
             if !value.starts_with('=') {
                 settings.insert(key.trim().to_string(), value.to_string());
+                last = Some(key.trim().to_string());
             }
         }
     }

@@ -137,8 +137,8 @@ impl Mandrel {
                     offset,
                     (amount, speed * 60.0),
                     number("switch_extruder_extra_prime_amount").unwrap_or(0.0),
-                    self.extruder_value(tool, "machine_extruder_start_code").map(|c| unescape_cura(&c)),
-                    self.extruder_value(tool, "machine_extruder_end_code").map(|c| unescape_cura(&c)),
+                    self.extruder_value(tool, "machine_extruder_start_code"),
+                    self.extruder_value(tool, "machine_extruder_end_code"),
                 )
             }
             Dialect::PrusaSlicer => {
@@ -210,11 +210,6 @@ fn quoted_list(list: &str) -> Vec<String> {
         values.push(value);
     }
     values
-}
-
-/// A Cura setting's text as the printer gets it: the INI keeps newlines as `\n`.
-fn unescape_cura(code: &str) -> String {
-    code.replace("\\n", "\n")
 }
 
 #[cfg(test)]

@@ -223,6 +223,9 @@ fn fill_placeholders(
     next: u8,
     layer_z: f64,
 ) -> Result<String, SwitchError> {
+    // An extruder's own code is about that extruder; the toolchange code's current one is
+    // the one it leaves.
+    let own = if code.ends_with("start_code") || code.starts_with("start_") { next } else { previous };
     let variable = |name: &str| -> Option<String> {
         let name = name.trim();
         let (base, index) = match name.split_once('[') {
@@ -230,12 +233,14 @@ fn fill_placeholders(
             None => (name, None),
         };
         let tool_of = |index: &str| match index {
-            "next_extruder" | "current_extruder" => Some(next),
+            "next_extruder" => Some(next),
+            "current_extruder" => Some(own),
             "previous_extruder" => Some(previous),
             n => n.parse().ok(),
         };
         let scalar = match base {
-            "next_extruder" | "current_extruder" | "extruder_nr" => Some(next.to_string()),
+            "next_extruder" => Some(next.to_string()),
+            "current_extruder" | "extruder_nr" => Some(own.to_string()),
             "previous_extruder" => Some(previous.to_string()),
             "layer_z" | "toolchange_z" | "max_layer_z" => Some(format!("{layer_z:.3}")),
             _ => None,
@@ -245,7 +250,7 @@ fn fill_placeholders(
             (None, Some(index)) => mandrel.extruder_value(tool_of(index)?, base),
             // Cura's extruder code reads its own extruder's settings.
             (None, None) => mandrel
-                .extruder_value(if code.ends_with("start_code") { next } else { previous }, base)
+                .extruder_value(own, base)
                 .filter(|_| mandrel.dialect == Dialect::Cura)
                 .or_else(|| mandrel.settings.get(base).filter(|v| !v.contains(',')).cloned()),
             (Some(_), Some(_)) => None,

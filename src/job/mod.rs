@@ -164,6 +164,13 @@ impl Job {
                 .map_or(0.0, |l| l.paths.iter().flatten().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max));
             let switch = switch_plan(&job.mandrel, options, gcode, first_layer_z).make().map_err(tool_error)?;
             job.report.tool = switch.as_ref().map(ToolReport::of);
+            if let Some(s) = &switch
+                && job.mandrel.dialect == crate::gcode::Dialect::Cura
+                && job.mandrel.extruder_settings.is_empty()
+            {
+                let standby = job.mandrel.extruder(s.from).standby_temperature.unwrap_or_default();
+                job.warnings.push(Warning::SwitchWithoutExtruderSettings { from: s.from, to: s.to, standby });
+            }
             job.emit(patterns, options, switch.as_ref());
         }
         laps.lap(&mut job.report.timings.emit_s);

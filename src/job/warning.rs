@@ -14,13 +14,18 @@ pub enum Warning {
     Clipped(usize),
     /// The mandrel's printed top stood more than a layer height above the mesh under the pattern.
     PrintAboveMesh { max: f64, median: f64 },
+    /// A Cura file without its extruders' settings: the switch to `to` ran no extruder start or
+    /// end code and left `from` at Cura's default standby.
+    SwitchWithoutExtruderSettings { from: u8, to: u8, standby: f64 },
 }
 
 impl Warning {
     /// How the command line heads it: `warning`, `left out` or `note`.
     pub fn kind(&self) -> &'static str {
         match self {
-            Warning::GivenOffsetMisfits { .. } | Warning::Collisions(_) => "warning",
+            Warning::GivenOffsetMisfits { .. }
+            | Warning::Collisions(_)
+            | Warning::SwitchWithoutExtruderSettings { .. } => "warning",
             Warning::LeftOut(_) => "left out",
             Warning::Clipped(_) | Warning::PrintAboveMesh { .. } => "note",
         }
@@ -42,6 +47,10 @@ impl std::fmt::Display for Warning {
             Warning::Clipped(n) => write!(
                 f,
                 "{n} points left out where the layers' normal offset would cross itself (a concave region tighter than the offset)"
+            ),
+            Warning::SwitchWithoutExtruderSettings { from, to, standby } => write!(
+                f,
+                "the G-code gives none of its extruders' own settings (Cura saves ;SETTING_3 only for settings changed from the profile, and its command line none): the switch to T{to} runs no extruder start or end code, so T{to} must be loaded, and leaves T{from} at Cura's default standby, {standby} °C"
             ),
             Warning::PrintAboveMesh { max, median } => write!(
                 f,
