@@ -400,3 +400,54 @@ fn cura_settings_give_each_extruder_its_codes_temperatures_and_offset() {
         .sum();
     assert!((pulled + 12.0).abs() < 1e-6, "T0 pulled back {pulled}");
 }
+
+#[test]
+fn the_idle_nozzle_is_part_of_the_head() {
+    let (gcode, mesh) = (crx_dome(), repo("tests/fixtures/dome_small.stl"));
+    // The other nozzle 4 mm along X at the same height: over the dome's summit while the pattern
+    // runs down its near flank.
+    let args = ["--mesh", mesh.to_str().unwrap(), "--pattern", PATTERN, "--tool", "1", "--tool-temp", "230"];
+    let refused = conformal().args(args).args(["--idle-nozzle", "4,0,0"]).arg(&gcode).output().unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && refused.stdout.is_empty(), "{stderr}");
+    assert!(stderr.contains("into the head's idle nozzle with the nozzle at X"), "{stderr}");
+    // Raised 3 mm, or 20 mm aside, it clears.
+    for clear in ["4,0,3", "20,0,0"] {
+        let run = conformal().args(args).args(["--idle-nozzle", clear]).arg(&gcode).output().unwrap();
+        assert!(run.status.success(), "{clear}: {}", String::from_utf8_lossy(&run.stderr));
+    }
+    // Left out where it would meet the mandrel: every point kept has the idle nozzle's cone (45°,
+    // as the head's) clear of the mesh, sampled around its tip.
+    let run = filter(
+        &gcode,
+        &mesh,
+        &["--tool", "1", "--tool-temp", "230", "--idle-nozzle", "4,0,0", "--on-collision", "skip"],
+    );
+    assert!(run.report["collisions"].as_array().unwrap().iter().all(|c| c["part"] == "idle nozzle"));
+    assert!(run.report["collision_count"].as_u64().unwrap() > 0);
+    let oracle = Oracle::load(mesh.to_str().unwrap());
+    let offset: Vec<f64> = run.report["offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let block = block_lines(&run.input, &run.output);
+    let kept: Vec<Move> = moves(&run.output)
+        .into_iter()
+        .filter(|m| block.contains(&m.line) && m.de > 0.0 && m.xy_length() > 0.0)
+        .collect();
+    assert!(kept.len() > 20);
+    for m in &kept {
+        let tip = [m.to[0] + 4.0 - offset[0], m.to[1] - offset[1], m.to[2] - offset[2]];
+        for r in [0.0, 0.5, 1.0, 2.0, 3.0, 4.0, 5.0] {
+            for k in 0..16 {
+                let a = k as f64 * std::f64::consts::PI / 8.0;
+                let (x, y) = (tip[0] + r * a.cos(), tip[1] + r * a.sin());
+                if let Some(z) = oracle.top_z(x, y) {
+                    assert!(
+                        z <= tip[2] + r + 1e-6,
+                        "line {}: the mesh {:.3} mm into the idle nozzle",
+                        m.line + 1,
+                        z - tip[2] - r
+                    );
+                }
+            }
+        }
+    }
+}

@@ -157,6 +157,11 @@ pub struct FilterArgs {
     /// That extruder's print temperature, °C [default: the file's for it].
     #[arg(long, value_name = "CELSIUS")]
     pub tool_temp: Option<f64>,
+    /// Where a dual head's other nozzle hangs from the printing one's tip, in mm (DZ up): it is
+    /// checked against the mandrel like the rest of the head [default: from the file's nozzle
+    /// offsets, if it gives them].
+    #[arg(long, value_name = "DX,DY,DZ", value_parser = vec3, allow_hyphen_values = true)]
+    pub idle_nozzle: Option<DVec3>,
     /// The most plastic the hotend melts, in mm³/s: the printing speed is lowered to stay under it.
     #[arg(long, value_name = "MM3/S", default_value_t = 12.0)]
     pub max_flow: f64,
@@ -231,6 +236,7 @@ impl FilterArgs {
             fill_steps: self.fill_steps,
             tool: self.tool,
             tool_temp: self.tool_temp,
+            idle_nozzle: self.idle_nozzle,
         }
     }
 }

@@ -29,23 +29,37 @@ pub fn against_the_mandrel(
     mesh: &Mesh,
     offset: DVec3,
     (options, max_slope, layer_height): (&Options, f64, f64),
+    idle_nozzle: Option<DVec3>,
     report: &mut Report,
     warnings: &mut Vec<Warning>,
 ) -> Result<Checked, Error> {
     let mut sources = Vec::with_capacity(cast.len());
     let (mut problems, mut count, mut slope) = (Vec::new(), 0, None::<SlopeStats>);
     for runs in cast {
-        let (found, stats) = Timings::time(&mut report.timings.head_s, || {
+        let (mut found, stats) = Timings::time(&mut report.timings.head_s, || {
             head::check(&runs, dir, vertical, mesh, &options.head, max_slope, layer_height)
         });
+        let idle = idle_nozzle.map(|at| {
+            Timings::time(&mut report.timings.head_s, || {
+                idle_nozzle_problems(&runs, at, dir, vertical, mesh, options, layer_height)
+            })
+        });
         slope = Some(slope.map_or(stats, |s| s.and(stats)));
-        count += found.len();
-        problems.extend(found.iter().take(MAX_LISTED.saturating_sub(problems.len())).map(|p| CollisionReport {
+        let listed = |p: &head::Problem, part: Option<Part>| CollisionReport {
             position: (p.tip + offset).to_array(),
             depth_mm: p.intrusion.map_or(0.0, |i| i.depth),
-            part: p.intrusion.map_or(Part::Slope, |i| Part::of(i.part)),
+            part: part.unwrap_or(p.intrusion.map_or(Part::Slope, |i| Part::of(i.part))),
             slope_deg: p.slope_deg,
-        }));
+        };
+        let idle = idle.unwrap_or_default();
+        // A point the active nozzle already meets is listed once, for it.
+        let met: std::collections::HashSet<(usize, usize)> = found.iter().map(|p| (p.run, p.point)).collect();
+        let idle: Vec<head::Problem> = idle.into_iter().filter(|p| !met.contains(&(p.run, p.point))).collect();
+        count += found.len() + idle.len();
+        let reports =
+            found.iter().map(|p| listed(p, None)).chain(idle.iter().map(|p| listed(p, Some(Part::IdleNozzle))));
+        problems.extend(reports.take(MAX_LISTED.saturating_sub(problems.len())));
+        found.extend(idle);
         let runs = if options.on_collision == OnCollision::Skip { head::without(runs, &found) } else { runs };
         if runs.is_empty() && !found.is_empty() {
             return Err(Error::Collision("every point of the pattern meets the head or too steep a slope; nothing is left to print (see --head, --max-slope)".to_string()));
@@ -88,6 +102,24 @@ pub fn against_the_mandrel(
     }
     report.collisions = problems;
     Ok(Checked { sources, refusal })
+}
+
+/// Where the idle nozzle, `at` from the active one's tip, would meet the mandrel: its cone, as
+/// the head's, at every point of `runs`. Listed where the active nozzle stands.
+fn idle_nozzle_problems(
+    runs: &[Vec<Hit>],
+    at: DVec3,
+    dir: DVec3,
+    vertical: &PlanarIndex,
+    mesh: &Mesh,
+    options: &Options,
+    layer_height: f64,
+) -> Vec<head::Problem> {
+    let moved: Vec<Vec<Hit>> =
+        runs.iter().map(|run| run.iter().map(|h| Hit { point: h.point + at, ..*h }).collect()).collect();
+    // The slope under the idle nozzle is no matter: only where it stands.
+    let (found, _) = head::check(&moved, dir, vertical, mesh, &options.head.nozzle_cone(), 90.0, layer_height);
+    found.into_iter().filter(|p| p.intrusion.is_some()).map(|p| head::Problem { tip: p.tip - at, ..p }).collect()
 }
 
 /// The new layers against the pattern printed before each of their points: listed in `report`,

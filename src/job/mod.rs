@@ -41,6 +41,19 @@ const TRAVEL_CLEARANCE_MM: f64 = 1.0;
 /// the pattern is cast along.
 const HEAD_AXIS_DOWN: DVec3 = DVec3::NEG_Z;
 
+/// Where the other nozzle of a dual head hangs from the active one's tip: as given, else as the
+/// slicer's nozzle offsets put it (a nozzle `o` from the first stands at the head's place plus
+/// `o`), at the same height. `None` on a one-nozzle head, or where the file's offsets are zero.
+fn idle_nozzle(mandrel: &Mandrel, options: &Options) -> Option<DVec3> {
+    options.idle_nozzle.or_else(|| {
+        let count = mandrel.tool_count().count;
+        let active = options.tool.unwrap_or(mandrel.state.tool);
+        let idle = (0..count.min(2) as u8).find(|&t| t != active)?;
+        let apart = mandrel.extruder(idle).nozzle_offset - mandrel.extruder(active).nozzle_offset;
+        (apart != DVec2::ZERO).then(|| apart.extend(0.0))
+    })
+}
+
 /// The switch to `options.tool`, if it is not the mandrel's own.
 fn switch_plan<'a>(mandrel: &'a Mandrel, options: &Options, gcode: &'a [u8], layer_z: f64) -> SwitchPlan<'a> {
     SwitchPlan {
@@ -217,6 +230,8 @@ impl Job {
             top
         });
         let checks = (options, self.max_slope_deg, self.print.layer_height);
+        let idle = idle_nozzle(&self.mandrel, options);
+        self.report.idle_nozzle = idle.map(|at| at.to_array());
         let (report, warnings) = (&mut self.report, &mut self.warnings);
         let checked = collisions::against_the_mandrel(
             cast,
@@ -225,6 +240,7 @@ impl Job {
             mesh,
             self.offset,
             checks,
+            idle,
             report,
             warnings,
         )?;

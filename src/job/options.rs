@@ -91,6 +91,9 @@ pub struct Options {
     pub tool: Option<u8>,
     /// That extruder's print temperature (°C): the slicer's for it when `None`.
     pub tool_temp: Option<f64>,
+    /// Where a dual head's other nozzle hangs from the active one's tip (mm): checked against the
+    /// mandrel like the head. From the file's nozzle offsets when `None`.
+    pub idle_nozzle: Option<DVec3>,
 }
 
 impl Default for Options {
@@ -118,6 +121,7 @@ impl Default for Options {
             fill_steps: false,
             tool: None,
             tool_temp: None,
+            idle_nozzle: None,
         }
     }
 }

@@ -83,6 +83,9 @@ pub struct Report {
     pub fit_z: Option<crate::gcode::placement::ZFit>,
     pub fit_samples: Option<usize>,
     pub fit_misfit: Option<usize>,
+    /// Where the head's other nozzle was checked, from the active one's tip, if it has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub idle_nozzle: Option<[f64; 3]>,
     /// The switch to the pattern's own extruder, when it is not the mandrel's.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tool: Option<ToolReport>,
@@ -245,6 +248,9 @@ pub enum Part {
     CylinderOverPattern,
     #[serde(rename = "slope")]
     Slope,
+    /// The second nozzle, hanging beside the active one.
+    #[serde(rename = "idle nozzle")]
+    IdleNozzle,
 }
 
 impl Part {
@@ -273,6 +279,7 @@ impl std::fmt::Display for Part {
             Part::ConeOverPattern => "cone, over the pattern",
             Part::CylinderOverPattern => "cylinder, over the pattern",
             Part::Slope => "slope",
+            Part::IdleNozzle => "idle nozzle",
         })
     }
 }

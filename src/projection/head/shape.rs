@@ -52,6 +52,13 @@ impl Head {
         Underside { tan, cone_radius: self.cone_height * tan, cone_height: self.cone_height, radius: self.radius }
     }
 
+    /// The nozzle's cone alone, reaching on upward: a second nozzle that hangs beside the active
+    /// one, whose heater block the head's cylinder does not hold.
+    pub fn nozzle_cone(&self) -> Head {
+        let top = self.cone_height * self.cone_deg.to_radians().tan();
+        Head { radius: top, height: self.cone_height, ..*self }
+    }
+
     /// The steepest surface the cone clears: beyond it, the mandrel rises into the cone.
     pub fn max_slope_deg(&self) -> f64 {
         90.0 - self.cone_deg
