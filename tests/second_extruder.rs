@@ -7,10 +7,31 @@
 mod common;
 
 use common::slices::{cura_machine, made, prusa};
-use common::{Move, Oracle, PRUSA_REWRITTEN, REWRITTEN, block_lines, conformal, moves, repo};
+use common::{Move, Oracle, PRUSA_REWRITTEN, REWRITTEN, block_lines, changes, conformal, moves, repo, snapshot};
 use std::path::{Path, PathBuf};
 
 const PATTERN: &str = "hilbert:order=3,size=8";
+
+/// The dome sliced by PrusaSlicer for two extruders, the second with 2.85 mm filament, and a
+/// `toolchange_gcode` of placeholders in both of PrusaSlicer's spellings and a sum.
+fn prusa_two_extruders() -> PathBuf {
+    prusa(
+        "prusa_two_extruders",
+        &repo("tests/fixtures/dome_small.stl"),
+        &[
+            "--nozzle-diameter",
+            "0.4,0.4",
+            "--filament-diameter",
+            "1.75,2.85",
+            "--temperature",
+            "210,235",
+            "--retract-length-toolchange",
+            "10,12",
+            "--toolchange-gcode",
+            "; from [previous_extruder] to {next_extruder} at [layer_z]\nG1 Z{layer_z+2} F600\nT[next_extruder]",
+        ],
+    )
+}
 
 /// The dome the CR-X prints on extruder 0.
 fn crx_dome() -> PathBuf {
@@ -265,22 +286,7 @@ fn a_tool_the_machine_lacks_is_refused_and_nothing_is_written() {
 
 #[test]
 fn prusaslicer_switches_through_its_own_toolchange_code() {
-    let gcode = prusa(
-        "prusa_two_extruders",
-        &repo("tests/fixtures/dome_small.stl"),
-        &[
-            "--nozzle-diameter",
-            "0.4,0.4",
-            "--filament-diameter",
-            "1.75,2.85",
-            "--temperature",
-            "210,235",
-            "--retract-length-toolchange",
-            "10,12",
-            "--toolchange-gcode",
-            "; from [previous_extruder] to {next_extruder} at [layer_z]\nG1 Z{layer_z+2} F600\nT[next_extruder]",
-        ],
-    );
+    let gcode = prusa_two_extruders();
     let run = filter(&gcode, &repo("tests/fixtures/dome_small.stl"), &["--tool", "1"]);
     let block = block_lines(&run.input, &run.output);
     let text: Vec<&str> = run.output.lines().skip(block.start).take(block.len()).collect();
@@ -305,6 +311,20 @@ fn prusaslicer_switches_through_its_own_toolchange_code() {
     assert!((ratio - (1.75f64 / 2.85).powi(2)).abs() < 2e-3, "E per mm ratio {ratio}");
     let back = text.iter().position(|l| l.starts_with("; from 1 to 0 at "));
     assert!(back.is_some(), "switched back through the same code for the end code");
+    // `inspect` lists the file's extruders, each with its figures.
+    let inspect = conformal()
+        .args(["inspect", "--mesh", "tests/fixtures/dome_small.stl", "--pattern", PATTERN, "--tool", "1"])
+        .arg(&gcode)
+        .current_dir(repo(""))
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&inspect.stdout);
+    assert!(said.contains("its nozzle_diameter setting gives 2 extruders (T0–T1)"), "{said}");
+    assert!(said.contains("T0 210 °C, 1.75 mm filament, T1 235 °C, 2.85 mm filament"), "{said}");
+    assert!(
+        said.contains("the patterns print with T1 at 235 °C, switching from T0, and back for the end code"),
+        "{said}"
+    );
 }
 
 #[test]
@@ -450,4 +470,14 @@ fn the_idle_nozzle_is_part_of_the_head() {
             }
         }
     }
+}
+
+#[test]
+fn two_tool_blocks_as_each_slicer_switches() {
+    let dome = repo("tests/fixtures/dome_small.stl");
+    let args = ["--mesh", dome.to_str().unwrap(), "--pattern", "hilbert:order=1,size=3", "--tool", "1"];
+    let cura = crx_dome_saved_by_cura();
+    snapshot("two_tools_cura_cr_x", changes(&args, cura.to_str().unwrap()));
+    let prusa = prusa_two_extruders();
+    snapshot("two_tools_prusaslicer", changes(&args, prusa.to_str().unwrap()));
 }

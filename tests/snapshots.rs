@@ -4,20 +4,6 @@
 mod common;
 use common::*;
 
-fn changes(args: &[&str], gcode: &str) -> String {
-    let input = std::fs::read_to_string(repo(gcode)).unwrap();
-    let out = conformal().args(args).arg(repo(gcode)).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let output = String::from_utf8(out.stdout).unwrap();
-    similar::TextDiff::from_lines(&input, &output).unified_diff().context_radius(2).to_string()
-}
-
-fn snapshot(name: &str, value: String) {
-    insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false}, {
-        insta::assert_snapshot!(name, value);
-    });
-}
-
 #[test]
 fn order_one_hilbert_two_layers_on_the_saddle() {
     let stl = repo(SADDLE_STL);

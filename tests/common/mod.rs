@@ -359,3 +359,20 @@ pub fn distance_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 pub fn top_within(beads: &[Bead], p: [f64; 2], reach: f64) -> Option<f64> {
     beads.iter().filter(|(a, b, _)| off_segment(p, *a, *b) <= reach).map(|(_, _, z)| *z).reduce(f64::max)
 }
+
+/// What the tool changes of `gcode`: a unified diff of its output against the file, so that a
+/// snapshot shows every line added or rewritten, and nothing else.
+pub fn changes(args: &[&str], gcode: &str) -> String {
+    let input = std::fs::read_to_string(repo(gcode)).unwrap();
+    let out = conformal().args(args).arg(repo(gcode)).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let output = String::from_utf8(out.stdout).unwrap();
+    similar::TextDiff::from_lines(&input, &output).unified_diff().context_radius(2).to_string()
+}
+
+/// An insta snapshot in snapshots/, read and understood before it is accepted.
+pub fn snapshot(name: &str, value: String) {
+    insta::with_settings!({snapshot_path => "../../snapshots", prepend_module_to_snapshot => false}, {
+        insta::assert_snapshot!(name, value);
+    });
+}
