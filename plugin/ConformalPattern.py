@@ -98,6 +98,21 @@ class ConformalPattern(Script):
                     "type": "str",
                     "default_value": ""
                 },
+                "own_extruder":
+                {
+                    "label": "Pattern in Its Own Material",
+                    "description": "Print the pattern with another extruder than the one the part ends with: a second material over the first.",
+                    "type": "bool",
+                    "default_value": false
+                },
+                "extruder_nr":
+                {
+                    "label": "Extruder",
+                    "description": "The extruder that prints the pattern, at that extruder's print temperature and with its filament.",
+                    "type": "extruder",
+                    "default_value": "0",
+                    "enabled": "own_extruder"
+                },
                 "timeout":
                 {
                     "label": "Time Limit",
@@ -166,15 +181,28 @@ class ConformalPattern(Script):
         raise ConformalError("The conformal program is not on the PATH nor beside this script; set its path in the script's settings.")
 
     def _print_settings(self) -> List[str]:
-        """The profile's values the G-code itself does not carry (Cura adds its settings only when saving)."""
+        """The profile's values the G-code itself does not carry (Cura adds its settings only when saving).
+        With its own extruder, the pattern takes that extruder's filament and print temperature."""
         args = []
         stack = Application.getInstance().getGlobalContainerStack()
+        material = stack
+        if self.getSettingValueByKey("own_extruder"):
+            tool = int(self.getSettingValueByKey("extruder_nr") or 0)
+            extruders = list(getattr(stack, "extruderList", None) or [])
+            if tool >= len(extruders):
+                raise ConformalError("This printer has no extruder {} (it has {}).".format(tool + 1, len(extruders) or 1))
+            material = extruders[tool]
+            args += ["--tool", str(tool)]
         width = self.getSettingValueByKey("line_width") or (stack.getProperty("line_width", "value") if stack else None)
         for flag, value in (("--line-width", width),
-                            ("--filament-diameter", stack.getProperty("material_diameter", "value") if stack else None),
+                            ("--filament-diameter", material.getProperty("material_diameter", "value") if material else None),
                             ("--initial-layer-height", stack.getProperty("layer_height_0", "value") if stack else None)):
             if isinstance(value, (int, float)) and value > 0:
                 args += [flag, repr(float(value))]
+        if material is not stack:
+            temperature = material.getProperty("material_print_temperature", "value")
+            if isinstance(temperature, (int, float)) and temperature > 0:
+                args += ["--tool-temp", repr(float(temperature))]
         return args
 
     def _scene_offset(self) -> List[str]:

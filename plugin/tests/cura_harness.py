@@ -22,6 +22,12 @@ from UM.Settings.ContainerRegistry import ContainerRegistry
 from UM.Settings import ContainerStack, InstanceContainer
 from UM.VersionUpgradeManager import VersionUpgradeManager
 
+# As CuraApplication registers them at start-up, before any script's settings are read.
+from UM.Settings.SettingDefinition import SettingDefinition
+from UM.Settings.Validator import Validator
+
+SettingDefinition.addSettingType("extruder", None, str, Validator)
+
 for name, path in (("PostProcessingPlugin", CURA_PLUGIN), ("PostProcessingPlugin.scripts", CURA_PLUGIN + "/scripts")):
     package = types.ModuleType(name)
     package.__path__ = [path]
@@ -29,8 +35,13 @@ for name, path in (("PostProcessingPlugin", CURA_PLUGIN), ("PostProcessingPlugin
 
 
 class Stack:
+    """A container stack answering from a dict; `extruders` holds each extruder's own dict."""
+
     def __init__(self, values):
         self.values = values
+        extruders = values.get("extruders", [])
+        shared = {k: v for k, v in values.items() if k != "extruders"}
+        self.extruderList = [Stack(dict(shared, **e)) for e in extruders]
 
     def getProperty(self, key, prop):
         return self.values.get(key) if prop == "value" else None

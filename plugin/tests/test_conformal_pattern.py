@@ -188,3 +188,60 @@ class SceneExport(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+DOME_SMALL = os.path.join(REPO, "tests", "fixtures", "dome_small.stl")
+
+
+def crx_dome_data():
+    """The small dome sliced by Debian's CuraEngine for the two-extruder Creality CR-X, in the list
+    shape Cura gives scripts."""
+    definitions = "/usr/share/cura/resources/definitions"
+    with tempfile.TemporaryDirectory() as folder:
+        out = os.path.join(folder, "crx.gcode")
+        env = dict(os.environ, CURA_ENGINE_SEARCH_PATH=definitions + ":/usr/share/cura/resources/extruders")
+        subprocess.run(["CuraEngine", "slice", "-j", definitions + "/creality_cr-x.def.json", "-o", out, "-l", DOME_SMALL],
+                       env=env, check=True, capture_output=True)
+        with open(out) as f:
+            return cura_harness.cura_list(f.read())
+
+
+class PatternInItsOwnMaterial(unittest.TestCase):
+    def test_the_chosen_extruder_prints_the_pattern_at_its_own_temperature(self):
+        extruders = [{"material_print_temperature": 210.0, "material_diameter": 1.75},
+                     {"material_print_temperature": 240.0, "material_diameter": 2.85}]
+        self.app = cura_harness.application({"extruders": extruders})
+        settings = {"binary": cura_harness.binary(), "mesh": DOME_SMALL, "pattern": "hilbert:order=3,size=8",
+                    "own_extruder": True, "extruder_nr": 1}
+        data = crx_dome_data()
+        result = cura_harness.script(settings).execute(list(data))
+        self.assertEqual(self.app.messages(), [])
+        block = "".join(result[len(data) - 2:len(data) - 1])
+        lines = block.splitlines()
+        self.assertIn("T1", lines)
+        self.assertIn("M109 T1 S240", lines)
+        # Its E is for 2.85 mm filament: the same bead feeds (1.75/2.85)² of the 1.75 mm E.
+        plain = cura_harness.script(dict(settings, own_extruder=False)).execute(list(data))
+        def first_e_per_mm(text):
+            x = y = z = e = None
+            for line in text.splitlines():
+                words = dict((w[0], float(w[1:])) for w in line.split(";")[0].split()[1:] if w[0] in "XYZE")
+                if line.startswith("G1") and e is not None and "E" in words and "X" in words and words["E"] > e:
+                    return (words["E"] - e) / math.dist((x, y, z), (words["X"], words["Y"], words["Z"]))
+                if line.startswith(("G0", "G1")) and "X" in words:
+                    x, y, z = words["X"], words["Y"], words.get("Z", z)
+                if "E" in words:
+                    e = words["E"]
+                if line.startswith("G92"):
+                    e = words.get("E", 0.0)
+        ratio = first_e_per_mm(block) / first_e_per_mm("".join(plain[len(data) - 2:len(data) - 1]))
+        self.assertAlmostEqual(ratio, (1.75 / 2.85) ** 2, places=3)
+
+    def test_an_extruder_the_printer_lacks_leaves_the_gcode_as_it_was(self):
+        self.app = cura_harness.application()
+        settings = {"binary": cura_harness.binary(), "mesh": SADDLE_STL, "pattern": "hilbert:order=3,size=20",
+                    "own_extruder": True, "extruder_nr": 1}
+        data = saddle_data()
+        self.assertEqual(cura_harness.script(settings).execute(list(data)), data)
+        self.assertEqual(len(self.app.messages()), 1)
+        self.assertIn("no extruder 2", self.app.messages()[0])
