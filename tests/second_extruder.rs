@@ -481,3 +481,35 @@ fn two_tool_blocks_as_each_slicer_switches() {
     let prusa = prusa_two_extruders();
     snapshot("two_tools_prusaslicer", changes(&args, prusa.to_str().unwrap()));
 }
+
+#[test]
+fn preheat_starts_heating_the_new_extruder_while_the_mandrel_prints() {
+    let (gcode, mesh) = (crx_dome(), repo("tests/fixtures/dome_small.stl"));
+    let args = ["--tool", "1", "--tool-temp", "230", "--preheat", "30"];
+    let mut run = filter(&gcode, &mesh, &args);
+    let lines: Vec<&str> = run.output.lines().collect();
+    let preheat =
+        lines.iter().position(|l| l.starts_with("M104 T1 S230 ; conformal: preheat")).expect("a preheat line");
+    // Just after the last layer end at least 30 s before the mandrel's last.
+    let elapsed = |l: &str| l.strip_prefix(";TIME_ELAPSED:").map(|v| v.trim().parse::<f64>().unwrap());
+    let last = run.input.lines().filter_map(elapsed).last().unwrap();
+    let before = elapsed(lines[preheat - 1]).expect("after a layer's end");
+    let next = lines[preheat..].iter().find_map(|l| elapsed(l)).unwrap();
+    assert!(before <= last - 30.0 && next > last - 30.0, "{before} {next} {last}");
+    // Written to a file as to a pipe, and otherwise the same as without it.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.gcode");
+    let mut to_file = conformal();
+    to_file.args(["--mesh", mesh.to_str().unwrap(), "--pattern", PATTERN]).args(args).arg(&gcode).arg("-o").arg(&out);
+    assert!(to_file.output().unwrap().status.success());
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), run.output);
+    run.output = lines.iter().enumerate().filter(|(i, _)| *i != preheat).map(|(_, l)| format!("{l}\n")).collect();
+    check_two_tool_block(&run, &mesh, 1, 230.0, Some(150.0));
+    // PrusaSlicer's files give no elapsed time to preheat by.
+    let prusa = conformal()
+        .args(["--mesh", mesh.to_str().unwrap(), "--pattern", PATTERN, "--tool", "1", "--preheat", "30"])
+        .arg(prusa_two_extruders())
+        .output()
+        .unwrap();
+    assert!(!prusa.status.success() && String::from_utf8_lossy(&prusa.stderr).contains("TIME_ELAPSED"));
+}

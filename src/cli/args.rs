@@ -162,6 +162,10 @@ pub struct FilterArgs {
     /// offsets, if it gives them].
     #[arg(long, value_name = "DX,DY,DZ", value_parser = vec3, allow_hyphen_values = true)]
     pub idle_nozzle: Option<DVec3>,
+    /// Start heating the --tool extruder this many seconds before the pattern, by the file's own
+    /// elapsed times, as Cura preheats (a line put into the mandrel's layers).
+    #[arg(long, value_name = "SECONDS")]
+    pub preheat: Option<f64>,
     /// The most plastic the hotend melts, in mm³/s: the printing speed is lowered to stay under it.
     #[arg(long, value_name = "MM3/S", default_value_t = 12.0)]
     pub max_flow: f64,
@@ -237,6 +241,7 @@ impl FilterArgs {
             tool: self.tool,
             tool_temp: self.tool_temp,
             idle_nozzle: self.idle_nozzle,
+            preheat_s: self.preheat,
         }
     }
 }

@@ -178,6 +178,10 @@ pub fn combine(
     let filament = (filament_mm, settings.filament_diameter);
     let mut splices = header_splices(mandrel, layers.len(), seconds, filament, layers, switch);
     splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.into_bytes() });
+    if let Some((at, line)) = switch.and_then(|s| s.preheat.as_ref()) {
+        let eol = String::from_utf8_lossy(&mandrel.eol);
+        splices.push(Splice { range: *at..*at, bytes: format!("{line}{eol}").into_bytes() });
+    }
     splices.sort_by_key(|s| s.range.start);
     Combined { splices, layers: layers.len(), extrusions, seconds, filament_mm }
 }

@@ -39,6 +39,9 @@ pub struct ToolSwitch {
     pub switch_in: Vec<Step>,
     /// Empty where the mandrel's end code does not use the active extruder.
     pub switch_out: Vec<Step>,
+    /// A line put into the mandrel where its elapsed time is the preheat's before the block: the
+    /// new extruder heats while the mandrel prints.
+    pub preheat: Option<(usize, String)>,
 }
 
 /// Why a switch cannot be written.
@@ -50,6 +53,12 @@ pub enum SwitchError {
     NoTemperature(u8),
     #[error("its {code} uses `{placeholder}`, which conformal cannot fill")]
     Placeholder { code: &'static str, placeholder: String },
+    #[error("--preheat must be a positive number of seconds, not {0}")]
+    BadPreheat(f64),
+    #[error(
+        "--preheat needs the print's elapsed time, which Cura writes as `;TIME_ELAPSED:` at each layer's end, and it has none"
+    )]
+    NoElapsedTime,
 }
 
 /// The figures a switch is made from.
@@ -59,8 +68,10 @@ pub struct SwitchPlan<'a> {
     pub to_temperature: Option<f64>,
     /// The height the block's first layer prints at, for `[layer_z]`.
     pub layer_z: f64,
-    /// The mandrel's bytes after the insertion point: its end code.
-    pub end_code: &'a [u8],
+    /// The mandrel's bytes.
+    pub gcode: &'a [u8],
+    /// Start heating the new extruder this long before the block (s).
+    pub preheat_s: Option<f64>,
 }
 
 impl SwitchPlan<'_> {
@@ -123,7 +134,7 @@ impl SwitchPlan<'_> {
         let used = mandrel.tools.seen & (1 << self.to) != 0;
         let undo = if used { new.switch_retraction.0 } else { 0.0 };
         switch_in.push(Step::Prime { undo, extra: new.extra_prime, feed: prime_feed(&new) });
-        let end_code = &String::from_utf8_lossy(self.end_code);
+        let end_code = &String::from_utf8_lossy(&self.gcode[mandrel.insertion..]);
         let mut switch_out = Vec::new();
         if uses_the_active_tool(end_code) {
             switch_out.push(Step::RetractTo(new.switch_retraction.0, new.switch_retraction.1));
@@ -136,6 +147,14 @@ impl SwitchPlan<'_> {
             }
             switch_out.push(Step::Prime { undo: old.switch_retraction.0, extra: 0.0, feed: prime_feed(&old) });
         }
+        let preheat = match self.preheat_s {
+            Some(seconds) if !(seconds > 0.0 && seconds.is_finite()) => return Err(SwitchError::BadPreheat(seconds)),
+            Some(seconds) => {
+                let at = preheat_at(self.gcode, mandrel, mandrel.elapsed_s - seconds)?;
+                Some((at, format!("M104 T{} S{} ; conformal: preheat for the pattern", self.to, celsius(temperature))))
+            }
+            None => None,
+        };
         Ok(Some(ToolSwitch {
             from,
             to: self.to,
@@ -143,7 +162,29 @@ impl SwitchPlan<'_> {
             shift: walls.nozzle_offset - new.nozzle_offset,
             switch_in,
             switch_out,
+            preheat,
         }))
+    }
+}
+
+/// Where the mandrel has printed until `elapsed` seconds, by its `;TIME_ELAPSED:` lines: just
+/// after the last that is no later, as Cura's own preheating starts; at the first layer where even
+/// the first is later.
+fn preheat_at(gcode: &[u8], mandrel: &Mandrel, elapsed: f64) -> Result<usize, SwitchError> {
+    const MARK: &[u8] = b";TIME_ELAPSED:";
+    let before = &gcode[..mandrel.insertion];
+    let mut found = false;
+    for at in memchr::memmem::rfind_iter(before, MARK) {
+        found = true;
+        let end = memchr::memchr(b'\n', &before[at..]).map_or(before.len(), |n| at + n + 1);
+        let value = std::str::from_utf8(&before[at + MARK.len()..end]).ok().and_then(|v| v.trim().parse::<f64>().ok());
+        if value.is_some_and(|v| v <= elapsed) {
+            return Ok(end);
+        }
+    }
+    match (found, super::mandrel::first_layer_marker(gcode)) {
+        (true, Some(marker)) => Ok(marker + 1),
+        _ => Err(SwitchError::NoElapsedTime),
     }
 }
 

@@ -61,7 +61,8 @@ fn switch_plan<'a>(mandrel: &'a Mandrel, options: &Options, gcode: &'a [u8], lay
         to: options.tool.unwrap_or(mandrel.state.tool),
         to_temperature: options.tool_temp,
         layer_z,
-        end_code: &gcode[mandrel.insertion..],
+        gcode,
+        preheat_s: options.preheat_s,
     }
 }
 

@@ -94,6 +94,8 @@ pub struct Options {
     /// Where a dual head's other nozzle hangs from the active one's tip (mm): checked against the
     /// mandrel like the head. From the file's nozzle offsets when `None`.
     pub idle_nozzle: Option<DVec3>,
+    /// Start heating the pattern's extruder this long before the block, by the file's elapsed time.
+    pub preheat_s: Option<f64>,
 }
 
 impl Default for Options {
@@ -122,6 +124,7 @@ impl Default for Options {
             tool: None,
             tool_temp: None,
             idle_nozzle: None,
+            preheat_s: None,
         }
     }
 }
