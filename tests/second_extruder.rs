@@ -492,7 +492,7 @@ fn preheat_starts_heating_the_new_extruder_while_the_mandrel_prints() {
         lines.iter().position(|l| l.starts_with("M104 T1 S230 ; conformal: preheat")).expect("a preheat line");
     // Just after the last layer end at least 30 s before the mandrel's last.
     let elapsed = |l: &str| l.strip_prefix(";TIME_ELAPSED:").map(|v| v.trim().parse::<f64>().unwrap());
-    let last = run.input.lines().filter_map(elapsed).last().unwrap();
+    let last = run.input.lines().rev().find_map(elapsed).unwrap();
     let before = elapsed(lines[preheat - 1]).expect("after a layer's end");
     let next = lines[preheat..].iter().find_map(|l| elapsed(l)).unwrap();
     assert!(before <= last - 30.0 && next > last - 30.0, "{before} {next} {last}");
