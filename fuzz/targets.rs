@@ -94,13 +94,22 @@ pub fn pattern_files(data: &[u8]) {
     }
 }
 
-/// The whole job on the small dome, bytes in and bytes out: an error, or a file that reads back
-/// as G-code with the new layer.
+/// The whole job on the small dome, bytes in and bytes out, on any extruder: an error, or a file
+/// that reads back as G-code with the new layer.
 pub fn filter(data: &[u8]) {
     static MESH: OnceLock<Mesh> = OnceLock::new();
     let mesh = MESH.get_or_init(|| read_stl(&std::fs::read(repo("tests/fixtures/dome_small.stl")).unwrap()).unwrap());
     let patterns = [Pattern::parse("hilbert:order=3,size=6").unwrap()];
-    let options = conformal::Options { on_collision: conformal::OnCollision::Warn, ..conformal::Options::default() };
+    // The first byte picks the extruder, and whether it preheats: a file's T commands, settings and
+    // switch codes are inputs too.
+    let Some((&pick, data)) = data.split_first() else { return };
+    let options = conformal::Options {
+        on_collision: conformal::OnCollision::Warn,
+        tool: (pick & 3 != 0).then_some(pick & 3),
+        tool_temp: (pick & 4 != 0).then_some(215.0),
+        preheat_s: (pick & 8 != 0).then_some(f64::from(pick >> 4) * 10.0),
+        ..conformal::Options::default()
+    };
     let Ok(job) = conformal::Job::new(data, mesh, &patterns, &options) else { return };
     let mut written = Vec::new();
     job.write_to(data, &mut written).expect("an accepted job writes");

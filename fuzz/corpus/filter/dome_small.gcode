@@ -1,1 +1,0 @@
-../../../tests/fixtures/dome_small.gcode
