@@ -152,3 +152,38 @@ def cura_list(text):
 
 def binary():
     return os.environ.get("CONFORMAL_BIN") or os.path.join(REPO, "target", "release", "conformal")
+
+
+class _Signal:
+    def connect(self, _):
+        pass
+
+    def emit(self, *_):
+        pass
+
+
+def gcode_reader(app):
+    """Cura's own G-code reader (plugins/GCodeReader, what File ▸ Open uses for a .gcode), its
+    Marlin parser, with the few things of Cura's application it asks for standing in."""
+    for name, path in (("GCodeReader", "/usr/lib/cura/plugins/GCodeReader"),):
+        package = types.ModuleType(name)
+        package.__path__ = [path]
+        sys.modules[name] = package
+    from cura.Settings.ExtruderManager import ExtruderManager
+
+    colour = types.SimpleNamespace(getRgbF=lambda: (0.5, 0.5, 0.5, 1.0))
+    app.hideMessageSignal = app.globalContainerStackChanged = _Signal()
+    app.getPreferences = lambda: types.SimpleNamespace(addPreference=lambda *_: None, getValue=lambda _: False)
+    app.getMultiBuildPlateModel = lambda: types.SimpleNamespace(activeBuildPlate=0)
+    app.getBackend = lambda: types.SimpleNamespace(backendStateChange=_Signal())
+    app.getContainerRegistry = lambda: _registry
+    app.getTheme = lambda: types.SimpleNamespace(getColor=lambda _: colour)
+    extruders = types.SimpleNamespace(getActiveExtruderStacks=lambda: [],
+                                      getExtruderStack=lambda n: types.SimpleNamespace(getId=lambda: "extruder %d" % n))
+    ExtruderManager.getInstance = staticmethod(lambda: extruders)
+    spec = importlib.util.spec_from_file_location("GCodeReader.MarlinFlavorParser",
+                                                  "/usr/lib/cura/plugins/GCodeReader/MarlinFlavorParser.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module.MarlinFlavorParser()

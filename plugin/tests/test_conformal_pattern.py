@@ -245,3 +245,36 @@ class PatternInItsOwnMaterial(unittest.TestCase):
         self.assertEqual(cura_harness.script(settings).execute(list(data)), data)
         self.assertEqual(len(self.app.messages()), 1)
         self.assertIn("no extruder 2", self.app.messages()[0])
+
+
+class CombinedFileOpensInCura(unittest.TestCase):
+    def test_a_two_tool_griffin_file_reads_back_in_curas_gcode_reader(self):
+        definitions = "/usr/share/cura/resources/definitions"
+        with tempfile.TemporaryDirectory() as folder:
+            sliced, combined = os.path.join(folder, "s5.gcode"), os.path.join(folder, "combined.gcode")
+            env = dict(os.environ, CURA_ENGINE_SEARCH_PATH=definitions + ":/usr/share/cura/resources/extruders")
+            subprocess.run(["CuraEngine", "slice", "-j", definitions + "/ultimaker_s5.def.json", "-s", "layer_height=0.2",
+                            "-o", sliced, "-l", DOME_SMALL], env=env, check=True, capture_output=True)
+            done = conformal("--mesh", DOME_SMALL, "--pattern", "hilbert:order=3,size=8", "--tool", "1",
+                             "--tool-temp", "225", "--layer-height", "0.2", sliced, "-o", combined)
+            self.assertEqual(done.returncode, 0, done.stderr)
+            app = cura_harness.application({"extruders": [{"material_diameter": 2.85}] * 2, "machine_width": 330.0,
+                                            "machine_depth": 240.0})
+            layers = {}
+            for name in (sliced, combined):
+                with open(name) as f:
+                    node = cura_harness.gcode_reader(app).processGCodeStream(f.read(), name)
+                layers[name] = node.callDecoration("getLayerData")
+        before, after = layers[sliced], layers[combined]
+        self.assertEqual(len(after.getLayers()), len(before.getLayers()) + 1)
+        new = after.getLayer(max(after.getLayers()))
+        # The new layer's extrusions are T1's, the mandrel's T0's, as Cura draws them (a prime in
+        # place, which Cura counts as an extrusion, draws nothing).
+        def draws(polygon):
+            points, types = polygon.data, polygon.types.flatten()
+            return any(t not in (8, 9) and numpy.linalg.norm(points[i + 1] - points[i]) > 0
+                       for i, t in enumerate(types))
+        extruding = [p for p in new.polygons if draws(p)]
+        self.assertTrue(extruding and all(p.extruder == 1 for p in extruding), [p.extruder for p in new.polygons])
+        for number in before.getLayers():
+            self.assertEqual({p.extruder for p in after.getLayer(number).polygons}, {0})
