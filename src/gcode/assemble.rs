@@ -304,3 +304,49 @@ fn header_splices(
     }
     splices
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gcode::tool_switch::SwitchPlan;
+
+    /// A Griffin file with real header figures, as Cura's GUI saves one, printing on both
+    /// extruders.
+    const GRIFFIN: &str = ";START_OF_HEADER\n;FLAVOR:Griffin\n;EXTRUDER_TRAIN.0.INITIAL_TEMPERATURE:215\n\
+        ;EXTRUDER_TRAIN.0.MATERIAL.VOLUME_USED:1000\n;EXTRUDER_TRAIN.1.INITIAL_TEMPERATURE:225\n\
+        ;EXTRUDER_TRAIN.1.MATERIAL.VOLUME_USED:50\n;END_OF_HEADER\nT1\nG92 E0\nT0\nG92 E0\n;LAYER:0\n\
+        ;TYPE:WALL-OUTER\nG1 F1500 X10 Y10 Z0.2 E1\nG1 X20 Y10 E2\n;TIME_ELAPSED:10\nG1 E0\nM104 S0\n";
+
+    #[test]
+    fn the_pattern_extruders_volume_grows_and_the_others_stays() {
+        let file = GRIFFIN.as_bytes();
+        let mandrel = Mandrel::read(file).unwrap();
+        let plan =
+            SwitchPlan { mandrel: &mandrel, to: 1, to_temperature: None, layer_z: 1.0, gcode: file, preheat_s: None };
+        let switch = plan.make().unwrap().expect("a switch from T0");
+        assert_eq!(switch.to_temperature, 225.0, "the header's for T1");
+        let layer =
+            Layer { paths: vec![vec![DVec3::new(10.0, 10.0, 1.0), DVec3::new(30.0, 10.0, 1.0)]], bead_heights: None };
+        let settings = PrintSettings {
+            layer_height: 0.2,
+            line_width: 0.4,
+            filament_diameter: 2.85,
+            speed_mm_s: 25.0,
+            travel_z: 5.0,
+            max_flow_mm3_s: 12.0,
+        };
+        let combined = combine(&mandrel, &[layer], &settings, "test", Some(&switch));
+        let mut out = Vec::new();
+        combined.write_to(file, &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let volume = |tool: u8| -> f64 {
+            let key = format!(";EXTRUDER_TRAIN.{tool}.MATERIAL.VOLUME_USED:");
+            text.lines().find_map(|l| l.strip_prefix(key.as_str())).unwrap().parse().unwrap()
+        };
+        // 20 mm of a 0.4 × 0.2 mm bead: 1.6 mm³, all of it T1's.
+        let area = std::f64::consts::PI * 1.425f64.powi(2);
+        assert!((combined.filament_mm * area - 1.6).abs() < 1e-9);
+        assert_eq!(volume(0), 1000.0);
+        assert!((volume(1) - 51.6).abs() < 0.006, "{}", volume(1));
+    }
+}

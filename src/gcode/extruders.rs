@@ -44,6 +44,8 @@ pub enum TemperatureSource {
     Given,
     /// The slicer's settings for that extruder (`material_print_temperature`, `temperature`).
     Settings,
+    /// Griffin's header, `;EXTRUDER_TRAIN.n.INITIAL_TEMPERATURE:`.
+    Header,
     /// The highest the mandrel's own `M104`/`M109` set it to.
     Mandrel,
 }
@@ -163,10 +165,17 @@ impl Mandrel {
                 )
             }
         };
-        let print_temperature = match (print, hottest) {
-            (Some(c), _) => Some((c, TemperatureSource::Settings)),
-            (None, Some(c)) => Some((c, TemperatureSource::Mandrel)),
-            (None, None) => None,
+        let header = self
+            .extruder_trains
+            .iter()
+            .find(|t| t.tool == tool && t.key == "INITIAL_TEMPERATURE")
+            .map(|t| t.value.value)
+            .filter(|c| *c > 0.0);
+        let print_temperature = match (print, header, hottest) {
+            (Some(c), _, _) => Some((c, TemperatureSource::Settings)),
+            (None, Some(c), _) => Some((c, TemperatureSource::Header)),
+            (None, None, Some(c)) => Some((c, TemperatureSource::Mandrel)),
+            (None, None, None) => None,
         };
         Extruder {
             tool,
