@@ -311,6 +311,20 @@ fn prusaslicer_switches_through_its_own_toolchange_code() {
     assert!((ratio - (1.75f64 / 2.85).powi(2)).abs() < 2e-3, "E per mm ratio {ratio}");
     let back = text.iter().position(|l| l.starts_with("; from 1 to 0 at "));
     assert!(back.is_some(), "switched back through the same code for the end code");
+    // As PrusaSlicer runs it: --in-place, T1's figures from its SLIC3R_* lists, the same file.
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("part.gcode");
+    std::fs::copy(&gcode, &copy).unwrap();
+    let in_place = conformal()
+        .args(["--mesh", "tests/fixtures/dome_small.stl", "--pattern", PATTERN, "--tool", "1", "--in-place"])
+        .arg(&copy)
+        .env("SLIC3R_FILAMENT_DIAMETER", "1.75,2.85")
+        .env("SLIC3R_LAYER_HEIGHT", "0.3")
+        .current_dir(repo(""))
+        .output()
+        .unwrap();
+    assert!(in_place.status.success(), "{}", String::from_utf8_lossy(&in_place.stderr));
+    assert_eq!(std::fs::read_to_string(&copy).unwrap(), run.output);
     // `inspect` lists the file's extruders, each with its figures.
     let inspect = conformal()
         .args(["inspect", "--mesh", "tests/fixtures/dome_small.stl", "--pattern", PATTERN, "--tool", "1"])
@@ -347,6 +361,15 @@ fn griffin_gets_a_train_for_the_new_extruder() {
     assert_eq!(after[last_train_0 + 1 + train_1.len()..], before[last_train_0 + 1..]);
     assert!(train_1.iter().any(|l| *l == ";EXTRUDER_TRAIN.1.INITIAL_TEMPERATURE:225"), "{train_1:?}");
     assert!(train_1.iter().any(|l| *l == ";EXTRUDER_TRAIN.1.NOZZLE.DIAMETER:0.4"), "{train_1:?}");
+    // Its volume is the block's: the filament the report counts, at the print's 1.75 mm.
+    let volume: f64 = train_1
+        .iter()
+        .find_map(|l| l.strip_prefix(";EXTRUDER_TRAIN.1.MATERIAL.VOLUME_USED:"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let block_volume = run.report["filament_mm"].as_f64().unwrap() * std::f64::consts::PI * 0.875f64.powi(2);
+    assert!((volume - block_volume).abs() < 0.006, "{volume} against {block_volume}");
     // The block itself, with those lines set aside.
     run.output =
         run.output.lines().filter(|l| !l.starts_with(";EXTRUDER_TRAIN.1.")).map(|l| format!("{l}\n")).collect();

@@ -241,10 +241,9 @@ fn train_splices(mandrel: &Mandrel, tool: u8, switch: Option<&ToolSwitch>, volum
     let eol = String::from_utf8_lossy(&mandrel.eol);
     let nozzle = mandrel.extruder_value(tool, "machine_nozzle_size");
     let mut lines = String::new();
-    for train in trains.iter().filter(|t| t.tool == switch.from) {
+    for train in trains.iter().filter(|t| t.tool == switch.from && t.key != "MATERIAL.VOLUME_USED") {
         let value = match train.key.as_str() {
             "INITIAL_TEMPERATURE" => format!("{}", switch.to_temperature.round()),
-            "MATERIAL.VOLUME_USED" => format!("{volume:.2}"),
             "NOZZLE.DIAMETER" => nozzle.clone().unwrap_or_else(|| train.text.clone()),
             "NOZZLE.NAME" => train.text.clone(),
             // The material's GUID and the like name what conformal does not know.
@@ -252,6 +251,8 @@ fn train_splices(mandrel: &Mandrel, tool: u8, switch: Option<&ToolSwitch>, volum
         };
         lines.push_str(&format!(";EXTRUDER_TRAIN.{tool}.{}:{value}{eol}", train.key));
     }
+    // What the printer checks against the spool, whether or not the command line wrote the others'.
+    lines.push_str(&format!(";EXTRUDER_TRAIN.{tool}.MATERIAL.VOLUME_USED:{volume:.2}{eol}"));
     vec![Splice { range: last.line_end..last.line_end, bytes: lines.into_bytes() }]
 }
 
