@@ -536,3 +536,66 @@ fn preheat_starts_heating_the_new_extruder_while_the_mandrel_prints() {
         .unwrap();
     assert!(!prusa.status.success() && String::from_utf8_lossy(&prusa.stderr).contains("TIME_ELAPSED"));
 }
+
+#[test]
+fn a_prusaslicer_profile_that_wipes_wipes_in_the_block() {
+    let gcode = prusa(
+        "prusa_wipe",
+        &repo("tests/fixtures/dome_small.stl"),
+        &[
+            "--wipe",
+            "--retract-before-wipe",
+            "20%",
+            "--retract-length",
+            "2",
+            "--retract-speed",
+            "40",
+            "--travel-speed",
+            "130",
+        ],
+    );
+    let run = filter(&gcode, &repo("tests/fixtures/dome_small.stl"), &[]);
+    let block = block_lines(&run.input, &run.output);
+    let lines: Vec<&str> = run.output.lines().collect();
+    let all: Vec<Move> = moves(&run.output).into_iter().filter(|m| block.contains(&m.line)).collect();
+    let mut wipes = 0;
+    let mut i = 0;
+    while i < all.len() {
+        // A path: extrusions each from where the last ended.
+        let start = i;
+        while i < all.len() && all[i].de > 0.0 && all[i].xy_length() > 0.0 {
+            i += 1;
+        }
+        if i == start {
+            i += 1;
+            continue;
+        }
+        let path: Vec<[f64; 3]> = std::iter::once(all[start].from).chain(all[start..i].iter().map(|m| m.to)).collect();
+        // Then the retraction: 20% in place, the rest moving back along the path at 0.8 × 130 mm/s.
+        let mut pulled = 0.0;
+        let first = &all[i];
+        assert!(
+            first.xy_length() == 0.0 && (first.de + 0.4).abs() < 1e-5,
+            "line {}: {}",
+            first.line + 1,
+            lines[first.line]
+        );
+        pulled -= first.de;
+        let mut j = i + 1;
+        while j < all.len() && all[j].de < 0.0 {
+            let m = &all[j];
+            if m.xy_length() > 0.0 {
+                assert!(lines[m.line].contains("F6240") || j > i + 1, "line {}: {}", m.line + 1, lines[m.line]);
+                let xy = |p: [f64; 3]| [p[0], p[1]];
+                let on_path = path.windows(2).any(|s| common::distance_to_segment(xy(m.to), xy(s[0]), xy(s[1])) < 2e-3);
+                assert!(on_path, "line {}: the wipe leaves the path", m.line + 1);
+                wipes += 1;
+            }
+            pulled -= m.de;
+            j += 1;
+        }
+        assert!((pulled - 2.0).abs() < 1e-4, "line {}: retracted {pulled}", first.line + 1);
+        i = j;
+    }
+    assert!(wipes > 0, "no wipe moves");
+}

@@ -1,7 +1,7 @@
 //! Building the combined file: the conformal block emitted at the insertion point, the few header
 //! values that must change rewritten in place, and every other mandrel byte copied as it is.
 
-use super::emit::{ExtruderSetup, GcodeWriter};
+use super::emit::{ExtruderSetup, GcodeWriter, Wipe};
 use super::mandrel::{Dialect, HeaderField, Mandrel, Retraction};
 use super::tool_switch::ToolSwitch;
 use crate::projection::{Layer, joins};
@@ -24,6 +24,17 @@ pub struct PrintSettings {
 
 /// Retraction when the mandrel's file shows none.
 const FALLBACK_RETRACTION: Retraction = Retraction { length: 5.0, feed: 2700.0, firmware: false };
+
+/// How extruder `tool` retracts between paths: the mandrel's own extruder as the file does, another
+/// by its settings where they give its figures; and whether it wipes, as PrusaSlicer's `wipe`.
+pub fn retraction_of(mandrel: &Mandrel, tool: u8) -> (Retraction, Option<Wipe>) {
+    let observed = mandrel.retraction.filter(|r| r.firmware || r.length > 0.0);
+    let own = mandrel.extruder(tool);
+    let retraction = if tool == mandrel.state.tool { observed } else { own.retraction.or(observed) };
+    // PrusaSlicer wipes at 0.8 of its travel speed.
+    let wipe = own.wipe.map(|before| Wipe { before, feed: 0.8 * mandrel.state.travel_feed });
+    (retraction.unwrap_or(FALLBACK_RETRACTION), wipe)
+}
 
 /// A replacement of `range` of the mandrel's bytes.
 #[derive(Debug, Clone, PartialEq)]
@@ -90,10 +101,8 @@ pub fn combine(
     // Volumetric flavours count E in mm³ of filament.
     let e_per_mm3 = if mandrel.volumetric { 1.0 } else { 1.0 / filament_area };
     let bead_area = settings.line_width * settings.layer_height;
-    let setup = ExtruderSetup {
-        relative_e: mandrel.state.e_is_relative(),
-        retraction: mandrel.retraction.filter(|r| r.firmware || r.length > 0.0).unwrap_or(FALLBACK_RETRACTION),
-    };
+    let (retraction, wipe) = retraction_of(mandrel, mandrel.state.tool);
+    let setup = ExtruderSetup { relative_e: mandrel.state.e_is_relative(), retraction, wipe };
     let state = &mandrel.state;
     let mut w = GcodeWriter::new(state, setup, &mandrel.eol);
     let print_feed = settings.speed_mm_s * 60.0;

@@ -12,6 +12,17 @@ use glam::DVec3;
 pub struct ExtruderSetup {
     pub relative_e: bool,
     pub retraction: Retraction,
+    pub wipe: Option<Wipe>,
+}
+
+/// PrusaSlicer's wipe: a retraction made moving back along the path just printed, so that what
+/// oozes while it pulls lands on the bead rather than beside it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wipe {
+    /// The share of the retraction made in place first (`retract_before_wipe`).
+    pub before: f64,
+    /// The wipe's feed (mm/min): PrusaSlicer's, 0.8 of the travel speed.
+    pub feed: f64,
 }
 
 pub struct GcodeWriter {
@@ -19,6 +30,8 @@ pub struct GcodeWriter {
     eol: String,
     setup: ExtruderSetup,
     position: DVec3,
+    /// The path being printed, as written, for a wipe to go back along.
+    path: Vec<DVec3>,
     /// False once a switch's own code has run, which may move the head anywhere.
     position_known: bool,
     e: f64,
@@ -35,6 +48,7 @@ impl GcodeWriter {
             eol: String::from_utf8_lossy(eol).into_owned(),
             setup,
             position: state.position,
+            path: Vec::new(),
             position_known: true,
             e: state.e,
             retracted: state.retracted,
@@ -98,6 +112,11 @@ impl GcodeWriter {
         }
         self.end_line();
         self.seconds += length / (feed / 60.0);
+        match extrude {
+            Some(_) if self.path.is_empty() => self.path.extend([self.position, to]),
+            Some(_) => self.path.push(to),
+            None => self.path.clear(),
+        }
         self.position = to;
         length
     }
@@ -127,6 +146,10 @@ impl GcodeWriter {
         let Retraction { length, feed, firmware } = self.setup.retraction;
         if firmware {
             self.line(if retract { "G10" } else { "G11" });
+            return;
+        }
+        if let (true, Some(wipe)) = (retract && self.path.len() >= 2, self.setup.wipe) {
+            self.wipe(wipe, length, feed);
             return;
         }
         self.text.push_str("G1");
@@ -171,6 +194,7 @@ impl GcodeWriter {
                 self.e = 0.0;
             }
             Step::Lift => self.lift(travel_z, travel_feed),
+            Step::Retracts(retraction, wipe) => (self.setup.retraction, self.setup.wipe) = (retraction, wipe),
         }
     }
 
@@ -189,6 +213,49 @@ impl GcodeWriter {
         } else if self.position.z < z {
             let here = self.position;
             self.travel(DVec3::new(here.x, here.y, z), feed);
+        }
+    }
+
+    /// Retracts `length` as PrusaSlicer wipes: `before` of it in place, the rest moving back along
+    /// the path just printed for as long as the retraction takes at `feed`, each segment pulling
+    /// its share (0.95 of it, as PrusaSlicer keeps the pull under the set speed), and what is left
+    /// in place at the end.
+    fn wipe(&mut self, wipe: Wipe, length: f64, feed: f64) {
+        let in_place = length * wipe.before;
+        if in_place > 0.0 {
+            self.filament_move(-in_place, feed);
+        }
+        let rest = length - in_place;
+        let distance = rest / feed * wipe.feed;
+        let back: Vec<DVec3> = std::mem::take(&mut self.path).into_iter().rev().collect();
+        let (mut left, mut pulled) = (distance, 0.0);
+        // PrusaSlicer's markers, which its preview reads.
+        self.line(";WIPE_START");
+        for pair in back.windows(2) {
+            let (from, to) = (pair[0], pair[1]);
+            let step = from.distance(to);
+            if left <= 0.0 || step == 0.0 {
+                continue;
+            }
+            let part = step.min(left);
+            let end = from.lerp(to, part / step);
+            let pull = rest * part / distance * 0.95;
+            self.text.push_str("G1");
+            self.feed_word(wipe.feed);
+            let end = (end * 1000.0).round() / 1000.0;
+            for (word, value) in [" X", " Y", " Z"].into_iter().zip(end.to_array()) {
+                self.text.push_str(word);
+                push_fixed(&mut self.text, value, 3);
+            }
+            self.e_word(-pull);
+            self.end_line();
+            self.seconds += part / (wipe.feed / 60.0);
+            self.position = end;
+            (left, pulled) = (left - part, pulled + pull);
+        }
+        self.line(";WIPE_END");
+        if rest - pulled > 1e-9 {
+            self.filament_move(pulled - rest, feed);
         }
     }
 

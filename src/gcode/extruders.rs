@@ -2,7 +2,7 @@
 //! for printing and for switching to it, from the slicer's own settings (Cura's `;SETTING_3`
 //! stacks, one per extruder; PrusaSlicer's config block, whose per-extruder values are lists).
 
-use super::mandrel::{Dialect, Mandrel};
+use super::mandrel::{Dialect, Mandrel, Retraction};
 use glam::DVec2;
 
 /// Cura's default `material_standby_temperature` (fdmprinter.def.json), for a file whose settings
@@ -65,6 +65,11 @@ pub struct Extruder {
     pub switch_retraction: (f64, f64),
     /// Pushed beyond the switch retraction when it primes again.
     pub extra_prime: f64,
+    /// Its own retraction between paths, where the settings give it.
+    pub retraction: Option<Retraction>,
+    /// PrusaSlicer's `wipe`: the retraction is made moving back along the path just printed,
+    /// the share `retract_before_wipe` of it first, in place.
+    pub wipe: Option<f64>,
     /// The slicer's code for switching to it and away from it (Cura's extruder start and end
     /// code, PrusaSlicer's filament start and end code), placeholders not yet filled.
     pub start_code: Option<String>,
@@ -118,7 +123,12 @@ impl Mandrel {
     pub fn extruder(&self, tool: u8) -> Extruder {
         let number = |key: &str| self.extruder_number(tool, key);
         let hottest = self.tools.hottest.get(&tool).copied().filter(|&c| c > 0.0);
-        let (print, standby, diameter, offset, switch, extra, start, end) = match self.dialect {
+        let firmware = self.retraction.is_some_and(|r| r.firmware);
+        let retraction = |length: Option<f64>, speed: Option<f64>| {
+            Some(Retraction { length: length?, feed: speed? * 60.0, firmware })
+                .filter(|r| r.length > 0.0 && r.feed > 0.0)
+        };
+        let (print, standby, diameter, offset, switch, extra, start, end, own, wipe) = match self.dialect {
             Dialect::Cura => {
                 let offsets_in_coords = self.settings.get("machine_use_extruder_offset_to_offset_coords");
                 let offset = match offsets_in_coords.map(String::as_str) {
@@ -141,6 +151,11 @@ impl Mandrel {
                     number("switch_extruder_extra_prime_amount").unwrap_or(0.0),
                     self.extruder_value(tool, "machine_extruder_start_code"),
                     self.extruder_value(tool, "machine_extruder_end_code"),
+                    retraction(
+                        number("retraction_amount"),
+                        number("retraction_retract_speed").or(number("retraction_speed")),
+                    ),
+                    None,
                 )
             }
             Dialect::PrusaSlicer => {
@@ -162,6 +177,11 @@ impl Mandrel {
                     number("retract_restart_extra_toolchange").unwrap_or(0.0),
                     self.extruder_value(tool, "start_filament_gcode"),
                     self.extruder_value(tool, "end_filament_gcode"),
+                    retraction(number("retract_length"), number("retract_speed")),
+                    (self.extruder_value(tool, "wipe").as_deref() == Some("1")).then(|| {
+                        let before = self.extruder_value(tool, "retract_before_wipe").unwrap_or_default();
+                        before.trim().trim_end_matches('%').parse::<f64>().map_or(0.0, |p| (p / 100.0).clamp(0.0, 1.0))
+                    }),
                 )
             }
         };
@@ -185,6 +205,8 @@ impl Mandrel {
             nozzle_offset: offset,
             switch_retraction: switch,
             extra_prime: extra,
+            retraction: own,
+            wipe,
             start_code: start.filter(|c| !c.trim().is_empty()),
             end_code: end.filter(|c| !c.trim().is_empty()),
         }

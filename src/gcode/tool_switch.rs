@@ -4,8 +4,10 @@
 //! retraction. The slicers' placeholders are filled here, and any this cannot fill is refused, since
 //! a printer reads `S{material_print_temperature}` as `S0`.
 
+use super::assemble::retraction_of;
+use super::emit::Wipe;
 use super::extruders::{Extruder, ToolCount};
-use super::mandrel::{Dialect, Mandrel};
+use super::mandrel::{Dialect, Mandrel, Retraction};
 use glam::DVec2;
 
 /// One step of a switch, for the writer, which keeps E and the retraction.
@@ -25,6 +27,8 @@ pub enum Step {
     ResetE,
     /// Up to the travel height, where the switch can move the head freely.
     Lift,
+    /// The extruder now active retracts so between paths.
+    Retracts(Retraction, Option<Wipe>),
 }
 
 /// The switch to the pattern's extruder and, where the end code expects the mandrel's, back.
@@ -115,6 +119,8 @@ impl SwitchPlan<'_> {
             if let Some(code) = &new.start_code {
                 steps.extend(lines(&fill(start_code_name(mandrel), code, previous, next)?));
             }
+            let (retraction, wipe) = retraction_of(mandrel, next);
+            steps.push(Step::Retracts(retraction, wipe));
             steps.push(Step::ResetE);
             Ok(steps)
         };
