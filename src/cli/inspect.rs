@@ -37,28 +37,8 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             if m.raft { " on a raft" } else { "" }
         ),
     );
-    let tools = m.tool_count();
-    let each: Vec<String> = (0..tools.count as u8)
-        .map(|t| {
-            let e = m.extruder(t);
-            let heat = e.print_temperature.map_or("temperature unknown".to_string(), |(c, _)| format!("{c} °C"));
-            let filament = e.filament_diameter.map_or(String::new(), |d| format!(", {d} mm filament"));
-            format!("T{t} {heat}{filament}")
-        })
-        .collect();
-    say("extruders", format!("{tools}; the mandrel ends on T{}: {}", m.state.tool, each.join(", ")));
-    if let Some(tool) = &r.tool {
-        let back = if tool.switches_back { ", and back for the end code" } else { "" };
-        say(
-            "tool",
-            format!(
-                "the patterns print with T{} at {} °C, switching from T{}{back}",
-                tool.tool, tool.temperature, tool.from
-            ),
-        );
-    }
-    if let Some([dx, dy, dz]) = r.idle_nozzle {
-        say("idle", format!("the other nozzle is checked {dx},{dy},{dz} mm from the printing one's tip"));
+    for (label, text) in extruders(m, r) {
+        say(label, text);
     }
     say(
         "insertion",
@@ -130,4 +110,30 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         write_output(Some(path), |w| w.write_all(r.to_json().as_bytes()))?;
     }
     write_output(None, |w| w.write_all(out.as_bytes()))
+}
+
+/// The file's extruders, each with its figures, and the switch to the pattern's, if any.
+fn extruders(m: &crate::gcode::Mandrel, r: &crate::job::report::Report) -> Vec<(&'static str, String)> {
+    let tools = m.tool_count();
+    let each: Vec<String> = (0..tools.count as u8)
+        .map(|t| {
+            let e = m.extruder(t);
+            let heat = e.print_temperature.map_or("temperature unknown".to_string(), |(c, _)| format!("{c} °C"));
+            let filament = e.filament_diameter.map_or(String::new(), |d| format!(", {d} mm filament"));
+            format!("T{t} {heat}{filament}")
+        })
+        .collect();
+    let mut lines = vec![("extruders", format!("{tools}; the mandrel ends on T{}: {}", m.state.tool, each.join(", ")))];
+    if let Some(tool) = &r.tool {
+        let back = if tool.switches_back { ", and back for the end code" } else { "" };
+        let text = format!(
+            "the patterns print with T{} at {} °C, switching from T{}{back}",
+            tool.tool, tool.temperature, tool.from
+        );
+        lines.push(("tool", text));
+    }
+    if let Some([dx, dy, dz]) = r.idle_nozzle {
+        lines.push(("idle", format!("the other nozzle is checked {dx},{dy},{dz} mm from the printing one's tip")));
+    }
+    lines
 }
