@@ -180,10 +180,14 @@ impl Job {
             job.report.tool = switch.as_ref().map(ToolReport::of);
             if let Some(s) = &switch
                 && job.mandrel.dialect == crate::gcode::Dialect::Cura
-                && job.mandrel.extruder_settings.is_empty()
             {
-                let standby = job.mandrel.extruder(s.from).standby_temperature.unwrap_or_default();
-                job.warnings.push(Warning::SwitchWithoutExtruderSettings { from: s.from, to: s.to, standby });
+                let m = &job.mandrel;
+                let (old, new) = (m.extruder(s.from), m.extruder(s.to));
+                if old.end_code.is_none() && new.start_code.is_none() {
+                    let defaulted = m.extruder_value(s.from, "material_standby_temperature").is_none();
+                    let standby = old.standby_temperature.filter(|_| defaulted);
+                    job.warnings.push(Warning::SwitchWithoutExtruderCode { from: s.from, to: s.to, standby });
+                }
             }
             job.emit(patterns, options, switch.as_ref());
         }

@@ -14,18 +14,19 @@ pub enum Warning {
     Clipped(usize),
     /// The mandrel's printed top stood more than a layer height above the mesh under the pattern.
     PrintAboveMesh { max: f64, median: f64 },
-    /// A Cura file without its extruders' settings: the switch to `to` ran no extruder start or
-    /// end code and left `from` at Cura's default standby.
-    SwitchWithoutExtruderSettings { from: u8, to: u8, standby: f64 },
+    /// A Cura file that gives neither extruder's start or end code (Cura saves only settings
+    /// changed from the machine's definition): the switch ran none; and `standby`, where the
+    /// standby temperature was Cura's default too.
+    SwitchWithoutExtruderCode { from: u8, to: u8, standby: Option<f64> },
 }
 
 impl Warning {
     /// How the command line heads it: `warning`, `left out` or `note`.
     pub fn kind(&self) -> &'static str {
         match self {
-            Warning::GivenOffsetMisfits { .. }
-            | Warning::Collisions(_)
-            | Warning::SwitchWithoutExtruderSettings { .. } => "warning",
+            Warning::GivenOffsetMisfits { .. } | Warning::Collisions(_) | Warning::SwitchWithoutExtruderCode { .. } => {
+                "warning"
+            }
             Warning::LeftOut(_) => "left out",
             Warning::Clipped(_) | Warning::PrintAboveMesh { .. } => "note",
         }
@@ -48,10 +49,16 @@ impl std::fmt::Display for Warning {
                 f,
                 "{n} points left out where the layers' normal offset would cross itself (a concave region tighter than the offset)"
             ),
-            Warning::SwitchWithoutExtruderSettings { from, to, standby } => write!(
-                f,
-                "the G-code gives none of its extruders' own settings (Cura saves ;SETTING_3 only for settings changed from the profile, and its command line none): the switch to T{to} runs no extruder start or end code, so T{to} must be loaded, and leaves T{from} at Cura's default standby, {standby} °C"
-            ),
+            Warning::SwitchWithoutExtruderCode { from, to, standby } => {
+                write!(
+                    f,
+                    "the G-code gives no extruder start or end code for T{from} or T{to} (Cura saves only the settings changed from the machine's definition, and its command line none): the switch runs none, so T{to} must be loaded"
+                )?;
+                match standby {
+                    Some(standby) => write!(f, ", and it leaves T{from} at Cura's default standby, {standby} °C"),
+                    None => Ok(()),
+                }
+            }
             Warning::PrintAboveMesh { max, median } => write!(
                 f,
                 "the mandrel's printed top stands up to {max:.3} mm above the mesh under the pattern (median {median:.3} mm), more than a layer height: the first layer keeps --min-gap above the print, not the mesh"
