@@ -203,6 +203,13 @@ class ConformalPattern(Script):
             temperature = material.getProperty("material_print_temperature", "value")
             if isinstance(temperature, (int, float)) and temperature > 0:
                 args += ["--tool-temp", repr(float(temperature))]
+            # What a switch needs of each extruder: the G-code keeps only settings changed from
+            # the machine's definition, and none while the script runs.
+            for position, extruder in enumerate(extruders):
+                for key in EXTRUDER_SWITCH_SETTINGS:
+                    value = extruder.getProperty(key, "value")
+                    if value is not None and value != "":
+                        args += ["--extruder-setting", "{}:{}={}".format(position, key, value)]
         return args
 
     def _scene_offset(self) -> List[str]:
@@ -236,6 +243,15 @@ class ConformalPattern(Script):
                     title="Conformal pattern not added", message_type=Message.MessageType.WARNING).show()
         except Exception:
             Logger.logException("w", "Could not show the conformal pattern's message")
+
+
+# Each extruder's settings that a switch to the pattern's extruder reads.
+EXTRUDER_SWITCH_SETTINGS = ("machine_extruder_start_code", "machine_extruder_end_code", "material_print_temperature",
+                            "material_standby_temperature", "switch_extruder_retraction_amount",
+                            "switch_extruder_retraction_speeds", "switch_extruder_extra_prime_amount",
+                            "machine_nozzle_offset_x", "machine_nozzle_offset_y",
+                            "machine_use_extruder_offset_to_offset_coords", "retraction_amount",
+                            "retraction_retract_speed", "material_diameter", "machine_nozzle_size")
 
 
 class ConformalError(Exception):

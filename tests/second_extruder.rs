@@ -599,3 +599,33 @@ fn a_prusaslicer_profile_that_wipes_wipes_in_the_block() {
     }
     assert!(wipes > 0, "no wipe moves");
 }
+
+#[test]
+fn extruder_settings_given_fill_in_what_the_file_leaves_to_curas_definition() {
+    let args = [
+        "--tool",
+        "1",
+        "--extruder-setting",
+        "0:machine_extruder_end_code=;end of {extruder_nr}",
+        "--extruder-setting",
+        "0:material_standby_temperature=160",
+        "--extruder-setting",
+        "1:material_print_temperature=232",
+        "--extruder-setting",
+        "1:machine_extruder_start_code=;start of {extruder_nr} at {material_print_temperature}\nG92 E0",
+    ];
+    let run = filter(&crx_dome(), &repo("tests/fixtures/dome_small.stl"), &args);
+    check_two_tool_block(&run, &repo("tests/fixtures/dome_small.stl"), 1, 232.0, Some(160.0));
+    assert!(!run.stderr.contains("warning"), "{}", run.stderr);
+    let block = block_lines(&run.input, &run.output);
+    let text: Vec<&str> = run.output.lines().skip(block.start).take(block.len()).collect();
+    let switch = text.iter().position(|l| *l == "T1").unwrap();
+    assert_eq!(text[switch - 1], ";end of 0");
+    assert_eq!(text[switch + 1..switch + 3], [";start of 1 at 232", "G92 E0"]);
+    // A setting of an extruder the machine lacks, or not N:KEY=VALUE, is refused.
+    let bad = conformal()
+        .args(["--mesh", "x.stl", "--pattern", PATTERN, "--extruder-setting", "one=two", "in.gcode"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("N:KEY=VALUE"));
+}

@@ -208,8 +208,10 @@ def crx_dome_data():
 
 class PatternInItsOwnMaterial(unittest.TestCase):
     def test_the_chosen_extruder_prints_the_pattern_at_its_own_temperature(self):
-        extruders = [{"material_print_temperature": 210.0, "material_diameter": 1.75},
-                     {"material_print_temperature": 240.0, "material_diameter": 2.85}]
+        extruders = [{"material_print_temperature": 210.0, "material_diameter": 1.75,
+                      "machine_extruder_end_code": ";end of extruder {extruder_nr}", "material_standby_temperature": 165.0},
+                     {"material_print_temperature": 240.0, "material_diameter": 2.85,
+                      "machine_extruder_start_code": ";start of extruder {extruder_nr}\nG92 E0"}]
         self.app = cura_harness.application({"extruders": extruders})
         settings = {"binary": cura_harness.binary(), "mesh": DOME_SMALL, "pattern": "hilbert:order=3,size=8",
                     "own_extruder": True, "extruder_nr": 1}
@@ -220,6 +222,11 @@ class PatternInItsOwnMaterial(unittest.TestCase):
         lines = block.splitlines()
         self.assertIn("T1", lines)
         self.assertIn("M109 T1 S240", lines)
+        # The extruders' own codes and standby, from their stacks: a saved file would not have them.
+        switch = lines.index("T1")
+        self.assertEqual(lines[switch - 1], ";end of extruder 0")
+        self.assertEqual(lines[switch + 1:switch + 3], [";start of extruder 1", "G92 E0"])
+        self.assertIn("M104 T0 S165", lines)
         # Its E is for 2.85 mm filament: the same bead feeds (1.75/2.85)² of the 1.75 mm E.
         plain = cura_harness.script(dict(settings, own_extruder=False)).execute(list(data))
         def first_e_per_mm(text):

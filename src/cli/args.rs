@@ -166,6 +166,10 @@ pub struct FilterArgs {
     /// elapsed times, as Cura preheats (a line put into the mandrel's layers).
     #[arg(long, value_name = "SECONDS")]
     pub preheat: Option<f64>,
+    /// A setting of extruder N, in Cura's names, over the file's (Cura saves only the settings
+    /// changed from the machine's definition): `1:machine_extruder_start_code=T1`. Repeat it.
+    #[arg(long, value_name = "N:KEY=VALUE", value_parser = extruder_setting)]
+    pub extruder_setting: Vec<(u8, String, String)>,
     /// The most plastic the hotend melts, in mm³/s: the printing speed is lowered to stay under it.
     #[arg(long, value_name = "MM3/S", default_value_t = 12.0)]
     pub max_flow: f64,
@@ -242,6 +246,7 @@ impl FilterArgs {
             tool_temp: self.tool_temp,
             idle_nozzle: self.idle_nozzle,
             preheat_s: self.preheat,
+            extruder_settings: self.extruder_setting.clone(),
         }
     }
 }
@@ -250,6 +255,18 @@ impl FilterArgs {
 #[derive(Debug, Parser)]
 #[command(name = "conformal patterns", version)]
 pub struct PatternsArgs {}
+
+/// `N:KEY=VALUE`, an extruder's setting.
+fn extruder_setting(text: &str) -> Result<(u8, String, String), String> {
+    let bad = || format!("expected N:KEY=VALUE, an extruder's number and one of its settings, not `{text}`");
+    let (tool, setting) = text.split_once(':').ok_or_else(bad)?;
+    let (key, value) = setting.split_once('=').ok_or_else(bad)?;
+    let tool = tool.trim().parse::<u8>().ok().filter(|t| *t <= 63).ok_or_else(bad)?;
+    match key.trim() {
+        "" => Err(bad()),
+        key => Ok((tool, key.to_string(), value.to_string())),
+    }
+}
 
 /// Three comma-separated finite numbers.
 fn vec3(text: &str) -> Result<DVec3, String> {

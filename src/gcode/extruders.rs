@@ -77,6 +77,23 @@ pub struct Extruder {
 }
 
 impl Mandrel {
+    /// Takes `settings` of each extruder, `(extruder, key, value)` in Cura's names, over the
+    /// file's; a stack the file lacks starts from its global settings.
+    pub fn take_extruder_settings(&mut self, settings: &[(u8, String, String)]) {
+        if self.dialect != Dialect::Cura {
+            return;
+        }
+        for (tool, key, value) in settings {
+            while self.extruder_settings.len() <= *tool as usize {
+                self.extruder_settings.push(self.settings.clone());
+            }
+            self.extruder_settings[*tool as usize].insert(key.clone(), value.clone());
+        }
+        if !settings.is_empty() {
+            self.extruder_settings_told_by = "its settings with those given";
+        }
+    }
+
     /// The machine's extruders: stated by the settings where the file has them, else at least
     /// those its `T` commands name (CuraEngine writes a `T` only for a machine of several).
     ///
@@ -90,7 +107,7 @@ impl Mandrel {
         let named = 64 - self.tools.seen.leading_zeros() as usize;
         match self.dialect {
             Dialect::Cura if !self.extruder_settings.is_empty() => {
-                ToolCount { count: self.extruder_settings.len(), exact: true, told_by: "its ;SETTING_3 block" }
+                ToolCount { count: self.extruder_settings.len(), exact: true, told_by: self.extruder_settings_told_by }
             }
             Dialect::PrusaSlicer if self.settings.contains_key("nozzle_diameter") => ToolCount {
                 count: self.settings["nozzle_diameter"].split(',').count(),
@@ -130,8 +147,10 @@ impl Mandrel {
         };
         let (print, standby, diameter, offset, switch, extra, start, end, own, wipe) = match self.dialect {
             Dialect::Cura => {
-                let offsets_in_coords = self.settings.get("machine_use_extruder_offset_to_offset_coords");
-                let offset = match offsets_in_coords.map(String::as_str) {
+                let offsets_in_coords = self
+                    .extruder_value(tool, "machine_use_extruder_offset_to_offset_coords")
+                    .or_else(|| self.settings.get("machine_use_extruder_offset_to_offset_coords").cloned());
+                let offset = match offsets_in_coords.as_deref() {
                     Some("False" | "false") => DVec2::ZERO,
                     _ => DVec2::new(
                         number("machine_nozzle_offset_x").unwrap_or(0.0),

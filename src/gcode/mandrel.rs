@@ -129,6 +129,8 @@ pub struct Mandrel {
     pub settings: HashMap<String, String>,
     /// Cura's `;SETTING_3` stacks, one per extruder of the machine.
     pub extruder_settings: Vec<HashMap<String, String>>,
+    /// What gives those stacks, for messages.
+    pub extruder_settings_told_by: &'static str,
     pub layer_count: Option<HeaderField>,
     /// `;TIME:` (seconds) and Griffin's `;PRINT.TIME:`.
     pub time: Vec<HeaderField>,
@@ -484,6 +486,7 @@ impl<'f> Reader<'f> {
             layer_height: self.layer_height,
             settings,
             extruder_settings,
+            extruder_settings_told_by: "its ;SETTING_3 block",
             layer_count: self.layer_count,
             time: self.time,
             filament_used_m: self.filament_used_m,

@@ -134,7 +134,8 @@ impl Job {
         let started = Instant::now();
         let frame = Frame::new(options.direction)?;
         let mut timings = Timings::default();
-        let (mandrel, (index, vertical)) = read_and_index(gcode, mesh, frame, options, pass, &mut timings)?;
+        let (mut mandrel, (index, vertical)) = read_and_index(gcode, mesh, frame, options, pass, &mut timings)?;
+        mandrel.take_extruder_settings(&options.extruder_settings);
         let mut laps = Laps::start();
         let print = Print::settle(options, &mandrel)?;
         // A tool the machine lacks, or one whose temperature is unknown, is refused before the work.

@@ -96,6 +96,10 @@ pub struct Options {
     pub idle_nozzle: Option<DVec3>,
     /// Start heating the pattern's extruder this long before the block, by the file's elapsed time.
     pub preheat_s: Option<f64>,
+    /// Settings of each extruder, `(extruder, key, value)` as Cura names them, over the file's: what
+    /// Cura's machine definition holds and its `;SETTING_3` leaves out (the Cura script passes them
+    /// from the extruder stacks).
+    pub extruder_settings: Vec<(u8, String, String)>,
 }
 
 impl Default for Options {
@@ -125,6 +129,7 @@ impl Default for Options {
             tool_temp: None,
             idle_nozzle: None,
             preheat_s: None,
+            extruder_settings: Vec::new(),
         }
     }
 }
