@@ -1,3 +1,4 @@
+use crate::gcode::machine::MAX_TOOL;
 use crate::job::{InputNames, Options};
 use crate::projection::head::Head;
 use crate::projection::{LayerStrategy, PathOrder};
@@ -152,7 +153,7 @@ pub struct FilterArgs {
     pub fill_steps: bool,
     /// Print the patterns with this extruder (0 for T0, 1 for T1), switching to it as the mandrel's
     /// slicer switches [default: the extruder the mandrel ends with].
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(0..=63))]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(0..=MAX_TOOL))]
     pub tool: Option<u8>,
     /// That extruder's print temperature, °C [default: the file's for it].
     #[arg(long, value_name = "CELSIUS")]
@@ -261,7 +262,7 @@ fn extruder_setting(text: &str) -> Result<(u8, String, String), String> {
     let bad = || format!("expected N:KEY=VALUE, an extruder's number and one of its settings, not `{text}`");
     let (tool, setting) = text.split_once(':').ok_or_else(bad)?;
     let (key, value) = setting.split_once('=').ok_or_else(bad)?;
-    let tool = tool.trim().parse::<u8>().ok().filter(|t| *t <= 63).ok_or_else(bad)?;
+    let tool = tool.trim().parse::<u8>().ok().filter(|t| i64::from(*t) <= MAX_TOOL).ok_or_else(bad)?;
     match key.trim() {
         "" => Err(bad()),
         key => Ok((tool, key.to_string(), value.to_string())),

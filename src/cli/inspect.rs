@@ -118,7 +118,7 @@ fn extruders(m: &crate::gcode::Mandrel, r: &crate::job::report::Report) -> Vec<(
     let each: Vec<String> = (0..tools.count as u8)
         .map(|t| {
             let e = m.extruder(t);
-            let heat = e.print_temperature.map_or("temperature unknown".to_string(), |(c, _)| format!("{c} °C"));
+            let heat = e.print_temperature.map_or("temperature unknown".to_string(), |c| format!("{c} °C"));
             let filament = e.filament_diameter.map_or(String::new(), |d| format!(", {d} mm filament"));
             format!("T{t} {heat}{filament}")
         })

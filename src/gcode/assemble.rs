@@ -1,8 +1,8 @@
 //! Building the combined file: the conformal block emitted at the insertion point, the few header
 //! values that must change rewritten in place, and every other mandrel byte copied as it is.
 
-use super::emit::{ExtruderSetup, GcodeWriter, Wipe};
-use super::mandrel::{Dialect, HeaderField, Mandrel, Retraction};
+use super::emit::{ExtruderSetup, GcodeWriter};
+use super::mandrel::{Dialect, HeaderField, Mandrel};
 use super::tool_switch::ToolSwitch;
 use crate::projection::{Layer, joins};
 use glam::DVec3;
@@ -20,20 +20,6 @@ pub struct PrintSettings {
     pub travel_z: f64,
     /// No segment is fed faster than this many mm³ of plastic a second.
     pub max_flow_mm3_s: f64,
-}
-
-/// Retraction when the mandrel's file shows none.
-const FALLBACK_RETRACTION: Retraction = Retraction { length: 5.0, feed: 2700.0, firmware: false };
-
-/// How extruder `tool` retracts between paths: the mandrel's own extruder as the file does, another
-/// by its settings where they give its figures; and whether it wipes, as PrusaSlicer's `wipe`.
-pub fn retraction_of(mandrel: &Mandrel, tool: u8) -> (Retraction, Option<Wipe>) {
-    let observed = mandrel.retraction.filter(|r| r.firmware || r.length > 0.0);
-    let own = mandrel.extruder(tool);
-    let retraction = if tool == mandrel.state.tool { observed } else { own.retraction.or(observed) };
-    // PrusaSlicer wipes at 0.8 of its travel speed.
-    let wipe = own.wipe.map(|before| Wipe { before, feed: 0.8 * mandrel.state.travel_feed });
-    (retraction.unwrap_or(FALLBACK_RETRACTION), wipe)
 }
 
 /// A replacement of `range` of the mandrel's bytes.
@@ -101,7 +87,7 @@ pub fn combine(
     // Volumetric flavours count E in mm³ of filament.
     let e_per_mm3 = if mandrel.volumetric { 1.0 } else { 1.0 / filament_area };
     let bead_area = settings.line_width * settings.layer_height;
-    let (retraction, wipe) = retraction_of(mandrel, mandrel.state.tool);
+    let (retraction, wipe) = mandrel.retracts(mandrel.state.tool);
     let setup = ExtruderSetup { relative_e: mandrel.state.e_is_relative(), retraction, wipe };
     let state = &mandrel.state;
     let mut w = GcodeWriter::new(state, setup, &mandrel.eol);

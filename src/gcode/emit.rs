@@ -98,25 +98,32 @@ impl GcodeWriter {
     /// Moves to `to` as written (3 decimals), extruding `e_per_mm` for each mm of the written
     /// move, so that the file's E always agrees with the file's own geometry.
     fn go(&mut self, code: &str, to: DVec3, feed: f64, e_per_mm: Option<f64>) -> f64 {
+        let from = self.position;
+        let length = self.write_move(code, to, feed, |length| e_per_mm.map(|r| r * length));
+        match e_per_mm {
+            Some(_) if self.path.is_empty() => self.path.extend([from, self.position]),
+            Some(_) => self.path.push(self.position),
+            None => self.path.clear(),
+        }
+        length
+    }
+
+    /// Writes a move to `to` as written (3 decimals), with the E that `extrude` gives for the
+    /// written length, and returns that length.
+    fn write_move(&mut self, code: &str, to: DVec3, feed: f64, extrude: impl FnOnce(f64) -> Option<f64>) -> f64 {
         let to = (to * 1000.0).round() / 1000.0;
         let length = self.position.distance(to);
-        let extrude = e_per_mm.map(|r| r * length);
         self.text.push_str(code);
         self.feed_word(feed);
         for (word, value) in [" X", " Y", " Z"].into_iter().zip(to.to_array()) {
             self.text.push_str(word);
             push_fixed(&mut self.text, value, 3);
         }
-        if let Some(delta) = extrude {
+        if let Some(delta) = extrude(length) {
             self.e_word(delta);
         }
         self.end_line();
         self.seconds += length / (feed / 60.0);
-        match extrude {
-            Some(_) if self.path.is_empty() => self.path.extend([self.position, to]),
-            Some(_) => self.path.push(to),
-            None => self.path.clear(),
-        }
         self.position = to;
         length
     }
@@ -234,23 +241,15 @@ impl GcodeWriter {
         for pair in back.windows(2) {
             let (from, to) = (pair[0], pair[1]);
             let step = from.distance(to);
-            if left <= 0.0 || step == 0.0 {
+            if left <= 0.0 {
+                break;
+            }
+            if step == 0.0 {
                 continue;
             }
             let part = step.min(left);
-            let end = from.lerp(to, part / step);
             let pull = rest * part / distance * 0.95;
-            self.text.push_str("G1");
-            self.feed_word(wipe.feed);
-            let end = (end * 1000.0).round() / 1000.0;
-            for (word, value) in [" X", " Y", " Z"].into_iter().zip(end.to_array()) {
-                self.text.push_str(word);
-                push_fixed(&mut self.text, value, 3);
-            }
-            self.e_word(-pull);
-            self.end_line();
-            self.seconds += part / (wipe.feed / 60.0);
-            self.position = end;
+            self.write_move("G1", from.lerp(to, part / step), wipe.feed, |_| Some(-pull));
             (left, pulled) = (left - part, pulled + pull);
         }
         self.line(";WIPE_END");

@@ -2,8 +2,12 @@
 //! for printing and for switching to it, from the slicer's own settings (Cura's `;SETTING_3`
 //! stacks, one per extruder; PrusaSlicer's config block, whose per-extruder values are lists).
 
+use super::emit::Wipe;
 use super::mandrel::{Dialect, Mandrel, Retraction};
 use glam::DVec2;
+
+/// Retraction when the mandrel's file shows none.
+const FALLBACK_RETRACTION: Retraction = Retraction { length: 5.0, feed: 2700.0, firmware: false };
 
 /// Cura's default `material_standby_temperature` (fdmprinter.def.json), for a file whose settings
 /// do not change it.
@@ -36,25 +40,13 @@ impl std::fmt::Display for ToolCount {
     }
 }
 
-/// Where an extruder's print temperature comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TemperatureSource {
-    /// `--tool-temp`.
-    Given,
-    /// The slicer's settings for that extruder (`material_print_temperature`, `temperature`).
-    Settings,
-    /// Griffin's header, `;EXTRUDER_TRAIN.n.INITIAL_TEMPERATURE:`.
-    Header,
-    /// The highest the mandrel's own `M104`/`M109` set it to.
-    Mandrel,
-}
-
 /// One extruder's figures, as the slicer set them; `None` where the file does not say.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Extruder {
     pub tool: u8,
-    pub print_temperature: Option<(f64, TemperatureSource)>,
+    /// Its settings' print temperature, else Griffin's `;EXTRUDER_TRAIN.n.INITIAL_TEMPERATURE:`,
+    /// else the highest the mandrel's own `M104`/`M109` set it to.
+    pub print_temperature: Option<f64>,
     /// What the slicer leaves it at while another prints; `None` where it keeps it hot.
     pub standby_temperature: Option<f64>,
     pub filament_diameter: Option<f64>,
@@ -92,6 +84,18 @@ impl Mandrel {
         if !settings.is_empty() {
             self.extruder_settings_told_by = "its settings with those given";
         }
+    }
+
+    /// How extruder `tool` retracts between paths: the mandrel's own extruder as the file does,
+    /// another by its settings where they give its figures; and whether it wipes, as
+    /// PrusaSlicer's `wipe`.
+    pub fn retracts(&self, tool: u8) -> (Retraction, Option<Wipe>) {
+        let observed = self.retraction.filter(|r| r.firmware || r.length > 0.0);
+        let own = self.extruder(tool);
+        let retraction = if tool == self.state.tool { observed } else { own.retraction.or(observed) };
+        // PrusaSlicer wipes at 0.8 of its travel speed.
+        let wipe = own.wipe.map(|before| Wipe { before, feed: 0.8 * self.state.travel_feed });
+        (retraction.unwrap_or(FALLBACK_RETRACTION), wipe)
     }
 
     /// The machine's extruders: stated by the settings where the file has them, else at least
@@ -210,15 +214,9 @@ impl Mandrel {
             .find(|t| t.tool == tool && t.key == "INITIAL_TEMPERATURE")
             .map(|t| t.value.value)
             .filter(|c| *c > 0.0);
-        let print_temperature = match (print, header, hottest) {
-            (Some(c), _, _) => Some((c, TemperatureSource::Settings)),
-            (None, Some(c), _) => Some((c, TemperatureSource::Header)),
-            (None, None, Some(c)) => Some((c, TemperatureSource::Mandrel)),
-            (None, None, None) => None,
-        };
         Extruder {
             tool,
-            print_temperature,
+            print_temperature: print.or(header).or(hottest),
             standby_temperature: standby,
             filament_diameter: diameter,
             nozzle_offset: offset,

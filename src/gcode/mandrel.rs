@@ -181,12 +181,16 @@ pub struct ToolsUsed {
 }
 
 impl ToolsUsed {
+    fn heat(&mut self, tool: u8, celsius: f64) {
+        let hottest = self.hottest.entry(tool).or_insert(celsius);
+        *hottest = hottest.max(celsius);
+    }
+
     /// Takes in what a later stretch of the file showed.
     fn append(&mut self, later: ToolsUsed) {
         self.seen |= later.seen;
         for (tool, celsius) in later.hottest {
-            let hottest = self.hottest.entry(tool).or_insert(celsius);
-            *hottest = hottest.max(celsius);
+            self.heat(tool, celsius);
         }
         self.walls = self.walls.or(later.walls);
     }
@@ -444,10 +448,7 @@ impl<'f> Reader<'f> {
             // A firmware retraction has its length and speed in the firmware.
             Action::FirmwareRetract => self.retractions.count(Retraction { length: 0.0, feed: 0.0, firmware: true }),
             Action::ToolChange(tool) => self.tools.seen |= 1 << tool,
-            Action::Temperature { tool, celsius } => {
-                let hottest = self.tools.hottest.entry(tool).or_insert(celsius);
-                *hottest = hottest.max(celsius);
-            }
+            Action::Temperature { tool, celsius } => self.tools.heat(tool, celsius),
             Action::FirmwareUnretract | Action::Other => {}
         }
         self.head_within_walls = self.outer_walls.hold(state.position);

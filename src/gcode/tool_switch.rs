@@ -4,7 +4,6 @@
 //! retraction. The slicers' placeholders are filled here, and any this cannot fill is refused, since
 //! a printer reads `S{material_print_temperature}` as `S0`.
 
-use super::assemble::retraction_of;
 use super::emit::Wipe;
 use super::extruders::{Extruder, ToolCount};
 use super::mandrel::{Dialect, Mandrel, Retraction};
@@ -91,17 +90,17 @@ impl SwitchPlan<'_> {
             return Ok(None);
         }
         let (old, new) = (mandrel.extruder(from), mandrel.extruder(self.to));
-        let temperature =
-            self.to_temperature.or(new.print_temperature.map(|(c, _)| c)).ok_or(SwitchError::NoTemperature(self.to))?;
+        let temperature = self.to_temperature.or(new.print_temperature).ok_or(SwitchError::NoTemperature(self.to))?;
         let walls = mandrel.extruder(mandrel.tools.walls.unwrap_or(from));
         let fill = |code: &'static str, text: &str, previous: u8, next: u8| {
             fill_placeholders(mandrel, code, text, previous, next, self.layer_z)
         };
+        let (start_code, end_code) = code_names(mandrel.dialect);
         let codes = |old: &Extruder, new: &Extruder| -> Result<Vec<Step>, SwitchError> {
             let mut steps = Vec::new();
             let (previous, next) = (old.tool, new.tool);
             if let Some(code) = &old.end_code {
-                steps.extend(lines(&fill(end_code_name(mandrel), code, previous, next)?));
+                steps.extend(lines(&fill(end_code, code, previous, next)?));
             }
             match mandrel.dialect {
                 Dialect::Cura => steps.push(Step::Line(format!("T{next}"))),
@@ -117,9 +116,9 @@ impl SwitchPlan<'_> {
                 }
             }
             if let Some(code) = &new.start_code {
-                steps.extend(lines(&fill(start_code_name(mandrel), code, previous, next)?));
+                steps.extend(lines(&fill(start_code, code, previous, next)?));
             }
-            let (retraction, wipe) = retraction_of(mandrel, next);
+            let (retraction, wipe) = mandrel.retracts(next);
             steps.push(Step::Retracts(retraction, wipe));
             steps.push(Step::ResetE);
             Ok(steps)
@@ -140,15 +139,15 @@ impl SwitchPlan<'_> {
         let used = mandrel.tools.seen & (1 << self.to) != 0;
         let undo = if used { new.switch_retraction.0 } else { 0.0 };
         switch_in.push(Step::Prime { undo, extra: new.extra_prime, feed: prime_feed(&new) });
-        let end_code = &String::from_utf8_lossy(&self.gcode[mandrel.insertion..]);
+        let mandrel_end = &String::from_utf8_lossy(&self.gcode[mandrel.insertion..]);
         let mut switch_out = Vec::new();
-        if uses_the_active_tool(end_code) {
+        if uses_the_active_tool(mandrel_end) {
             switch_out.push(Step::RetractTo(new.switch_retraction.0, new.switch_retraction.1));
             switch_out.push(Step::Lift);
             switch_out.push(Step::Line(format!("M104 T{} S0", self.to)));
             switch_out.extend(codes(&new, &old)?);
-            if let (Some(_), Some((celsius_back, _))) = (old.standby_temperature, old.print_temperature) {
-                let wait = if moves_filament(end_code) { "M109" } else { "M104" };
+            if let (Some(_), Some(celsius_back)) = (old.standby_temperature, old.print_temperature) {
+                let wait = if moves_filament(mandrel_end) { "M109" } else { "M104" };
                 switch_out.push(Step::Line(format!("{wait} T{from} S{}", celsius(celsius_back))));
             }
             switch_out.push(Step::Prime { undo: old.switch_retraction.0, extra: 0.0, feed: prime_feed(&old) });
@@ -194,17 +193,11 @@ fn preheat_at(gcode: &[u8], mandrel: &Mandrel, elapsed: f64) -> Result<usize, Sw
     }
 }
 
-fn end_code_name(mandrel: &Mandrel) -> &'static str {
-    match mandrel.dialect {
-        Dialect::Cura => "machine_extruder_end_code",
-        Dialect::PrusaSlicer => "end_filament_gcode",
-    }
-}
-
-fn start_code_name(mandrel: &Mandrel) -> &'static str {
-    match mandrel.dialect {
-        Dialect::Cura => "machine_extruder_start_code",
-        Dialect::PrusaSlicer => "start_filament_gcode",
+/// What the slicer calls an extruder's start and end code, for messages and placeholders.
+fn code_names(dialect: Dialect) -> (&'static str, &'static str) {
+    match dialect {
+        Dialect::Cura => ("machine_extruder_start_code", "machine_extruder_end_code"),
+        Dialect::PrusaSlicer => ("start_filament_gcode", "end_filament_gcode"),
     }
 }
 
