@@ -13,24 +13,11 @@ use std::path::{Path, PathBuf};
 const PATTERN: &str = "hilbert:order=3,size=8";
 
 /// The dome sliced by PrusaSlicer for two extruders, the second with 2.85 mm filament, and a
-/// `toolchange_gcode` of placeholders in both of PrusaSlicer's spellings and a sum.
+/// `toolchange_gcode` of placeholders in both of PrusaSlicer's spellings and a sum. Committed
+/// (tests/fixtures/make_other_tools.sh made it): PrusaSlicer's output varies from run to run, and
+/// the snapshot needs one input.
 fn prusa_two_extruders() -> PathBuf {
-    prusa(
-        "prusa_two_extruders",
-        &repo("tests/fixtures/dome_small.stl"),
-        &[
-            "--nozzle-diameter",
-            "0.4,0.4",
-            "--filament-diameter",
-            "1.75,2.85",
-            "--temperature",
-            "210,235",
-            "--retract-length-toolchange",
-            "10,12",
-            "--toolchange-gcode",
-            "; from [previous_extruder] to {next_extruder} at [layer_z]\nG1 Z{layer_z+2} F600\nT[next_extruder]",
-        ],
-    )
+    repo("tests/fixtures/dome_small_prusa_two_extruders.gcode")
 }
 
 /// The dome the CR-X prints on extruder 0.
