@@ -90,6 +90,10 @@ pub struct FilterArgs {
     /// Print where the time went, stage by stage, on stderr.
     #[arg(short, long)]
     pub verbose: bool,
+    /// Write text G-code or binary G-code (.bgcode, as PrusaSlicer writes for Prusa's printers)
+    /// [default: INPUT's own].
+    #[arg(long, value_enum, value_name = "FORMAT")]
+    pub output_format: Option<OutputFormat>,
     #[command(flatten)]
     pub projection: Projection,
     /// How many conformal layers to print.
@@ -188,6 +192,13 @@ pub struct FilterArgs {
 pub struct ProjectArgs {
     #[command(flatten)]
     pub projection: Projection,
+}
+
+/// `--output-format`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OutputFormat {
+    Ascii,
+    Binary,
 }
 
 /// `--stack`: the library's [`crate::StackMode`], as a flag's values.

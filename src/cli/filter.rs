@@ -1,11 +1,12 @@
 //! The filter: mandrel G-code in, mandrel plus conformal layers out.
 
-use super::args::{FilterArgs, OnCollision};
+use super::args::{FilterArgs, OnCollision, OutputFormat};
 use super::copy_ahead::{self, LayersAhead};
-use super::inputs::{Bytes, display, map_or_read, parse_patterns, read_mesh};
+use super::inputs::{Bytes, display, parse_patterns, read_gcode, read_mesh};
 use super::output::{PendingFile, write_output};
 use super::preview;
 use crate::gcode::Mandrel;
+use crate::gcode::binary::BinaryGcode;
 use crate::job::report::Laps;
 use crate::mesh::Frame;
 use crate::{Error, Job};
@@ -13,9 +14,10 @@ use std::fs::File;
 use std::path::Path;
 use std::time::Instant;
 
-/// The job and the G-code's bytes it was worked out on.
+/// The job and the G-code's text it was worked out on (and a binary file's own bytes and blocks).
 pub struct Prepared {
     pub file: Bytes,
+    pub binary: Option<(Bytes, BinaryGcode)>,
     pub job: Job,
 }
 
@@ -38,6 +40,8 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     // A pipe named as the input (`<(…)`) is read once, by the job, into memory, and written from
     // there: only a regular file can give its bytes again for the rest of the output.
     let input = input.filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file()));
+    // Binary G-code is decoded whole before the job starts, and written block by block after it.
+    let input = input.filter(|p| !starts_binary(p) && args.output_format != Some(OutputFormat::Binary));
     let file_to_file = target.zip(input).and_then(|(target, input)| {
         let pending = PendingFile::create(target).ok()?; // a target that cannot be made is reported below
         Some((pending, input))
@@ -54,8 +58,9 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         }
         None => (prepare(args, args.on_collision, &|_, _| {})?, None, Laps::start()),
     };
-    let Prepared { file, mut job } = job;
+    let Prepared { file, binary, mut job } = job;
     let combined = job.combined().expect("patterns were given");
+    let binary_out = args.output_format.map_or(binary.is_some(), |f| f == OutputFormat::Binary);
     let written = match copied {
         Some((mut pending, input, ahead)) => {
             let mut source = File::open(input).map_err(|source| Error::Io { path: display(Some(input)), source })?;
@@ -66,7 +71,13 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
                 .map_err(|e| pending.error(e))?;
             pending.persist()
         }
-        None => write_output(target, |w| combined.write_to(&file, w)),
+        None => match &binary {
+            Some((original, blocks)) if binary_out => write_output(target, |w| blocks.write_combined(original, &file, combined, w)),
+            None if binary_out => {
+                return Err(Error::Usage("--output-format binary needs binary G-code as INPUT, for its blocks' compression".into()));
+            }
+            _ => write_output(target, |w| combined.write_to(&file, w)),
+        },
     };
     let t = &mut job.report_mut().timings;
     laps.lap(&mut t.write_s);
@@ -79,6 +90,12 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         write_output(Some(path), |w| w.write_all(job.report().to_json().as_bytes()))?;
     }
     Ok(())
+}
+
+/// Whether the file starts as binary G-code does (an unreadable one is reported when it is read).
+fn starts_binary(path: &Path) -> bool {
+    let mut magic = [0; 4];
+    File::open(path).and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic)).is_ok_and(|()| BinaryGcode::is_binary(&magic))
 }
 
 /// Reads the inputs and works the job out, handing on each stretch of the G-code to `pass` as
@@ -94,7 +111,8 @@ pub fn prepare(
     let patterns = parse_patterns(&p.pattern)?;
     Frame::new(p.direction)?;
     let input = args.input.as_deref();
-    let file = map_or_read(input)?;
+    let gcode = read_gcode(input)?;
+    let file = gcode.text;
     let mut laps = Laps::start();
     let mut read_mesh_s = 0.0;
     let mesh = read_mesh(&p.mesh).map_err(|mesh_error| {
@@ -127,5 +145,5 @@ pub fn prepare(
         }
         return Err(refusal);
     }
-    Ok(Prepared { file, job })
+    Ok(Prepared { file, binary: gcode.binary, job })
 }

@@ -1,6 +1,7 @@
 //! Reading the job's inputs, each error naming the file.
 
 use crate::Error;
+use crate::gcode::binary::BinaryGcode;
 use crate::mesh::{Mesh, read_stl};
 use crate::pattern::Pattern;
 use std::io::Read;
@@ -61,6 +62,22 @@ pub fn read_bytes(path: Option<&Path>) -> Result<Vec<u8>, Error> {
             Ok(bytes)
         }
     }
+}
+
+/// The mandrel's G-code as the job reads it: a text file's bytes, or a binary file's text, with
+/// the file and its blocks kept for writing it back block by block.
+pub struct Gcode {
+    pub text: Bytes,
+    pub binary: Option<(Bytes, BinaryGcode)>,
+}
+
+pub fn read_gcode(path: Option<&Path>) -> Result<Gcode, Error> {
+    let file = map_or_read(path)?;
+    if !BinaryGcode::is_binary(&file) {
+        return Ok(Gcode { text: file, binary: None });
+    }
+    let read = BinaryGcode::read(&file).map_err(|e| Error::Gcode { path: display(path), source: e.into() })?;
+    Ok(Gcode { text: Bytes::Read(read.text), binary: Some((file, read.blocks)) })
 }
 
 pub fn read_mesh(path: &Path) -> Result<Mesh, Error> {

@@ -60,6 +60,11 @@ impl Combined {
         pieces.into_iter()
     }
 
+    /// Each replacement of a stretch of the mandrel's bytes, in order.
+    pub fn changes(&self) -> impl Iterator<Item = (Range<usize>, &[u8])> {
+        self.splices.iter().map(|s| (s.range.clone(), s.bytes.as_slice()))
+    }
+
     pub fn write_to(&self, file: &[u8], out: &mut (impl Write + ?Sized)) -> io::Result<()> {
         for piece in self.pieces(file.len()) {
             match piece {
@@ -282,8 +287,12 @@ fn header_splices(
     let rank = (used_tools & ((1u64 << tool) - 1)).count_ones() as usize;
     let stats = &mandrel.prusa_stats;
     let listed = used_tools & (1 << tool) != 0;
-    splices.extend(list_splice(&stats.filament_mm, rank, listed, filament_mm, 2));
-    splices.extend(list_splice(&stats.filament_cm3, rank, listed, filament_mm * area / 1000.0, 2));
+    for list in &stats.filament_mm {
+        splices.extend(list_splice(list, rank, listed, filament_mm, 2));
+    }
+    for list in &stats.filament_cm3 {
+        splices.extend(list_splice(list, rank, listed, filament_mm * area / 1000.0, 2));
+    }
     for time in &stats.times {
         splices.push(replace(time, dhms(time.value + seconds)));
     }

@@ -26,8 +26,10 @@ use skim::Deferred;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum GcodeError {
-    #[error("it is binary G-code (it starts with `GCDE`); export text G-code instead")]
+    #[error("it is binary G-code (it starts with `GCDE`): give the job the text `BinaryGcode::read` makes of it")]
     Binary,
+    #[error(transparent)]
+    BadBinary(#[from] crate::gcode::binary::BinaryError),
     #[error("it is empty")]
     Empty,
     #[error(
@@ -106,13 +108,14 @@ pub struct SlicerDefaults {
 }
 
 /// PrusaSlicer's statistics lines, rewritten to count the pattern: each a list with a value for
-/// each extruder the print uses, in their order.
+/// each extruder the print uses, in their order, for each time the file gives it (a binary
+/// file's text gives them in its printer metadata and again in its print metadata).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PrusaStats {
     /// `; filament used [mm] =`
-    pub filament_mm: Vec<HeaderField>,
+    pub filament_mm: Vec<Vec<HeaderField>>,
     /// `; filament used [cm3] =`
-    pub filament_cm3: Vec<HeaderField>,
+    pub filament_cm3: Vec<Vec<HeaderField>>,
     /// `; estimated printing time (normal mode) =` and `(silent mode)`, as `1h 2m 3s`, in seconds.
     pub times: Vec<HeaderField>,
 }

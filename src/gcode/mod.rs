@@ -2,6 +2,7 @@
 //! conformal layers, and splicing them into the file.
 
 pub mod assemble;
+pub mod binary;
 mod cura_settings;
 pub mod emit;
 pub mod extruders;

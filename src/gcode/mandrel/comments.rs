@@ -28,12 +28,12 @@ impl Reader<'_> {
             let at = self.fan_off_at.unwrap_or(line.start);
             self.layer_end_at(at, line.ending(file).to_vec(), 0.0);
         } else if let Some(value) = scan::meta(line, b" filament used [mm] =") {
-            self.prusa_stats.filament_mm = list_fields(line, value);
+            self.prusa_stats.filament_mm.push(list_fields(line, value));
             if self.last_layer.is_some() && self.layer_end.is_none() {
                 self.layer_end_at(line.start, line.ending(file).to_vec(), 0.0);
             }
         } else if let Some(value) = scan::meta(line, b" filament used [cm3] =") {
-            self.prusa_stats.filament_cm3 = list_fields(line, value);
+            self.prusa_stats.filament_cm3.push(list_fields(line, value));
         } else if let Some(value) = scan::meta(line, b" estimated printing time (normal mode) =")
             .or_else(|| scan::meta(line, b" estimated printing time (silent mode) ="))
         {
