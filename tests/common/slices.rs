@@ -94,3 +94,32 @@ pub fn prusa(name: &str, stl: &Path, options: &[&str]) -> PathBuf {
 pub fn made(name: &str, make: impl FnOnce(&Path)) -> PathBuf {
     once(&slices_dir().join(name), make)
 }
+
+/// The Python that has Prusa's libbgcode bindings (pybgcode, from PyPI): .ci/run makes it in
+/// target/pybgcode; PYBGCODE_PYTHON names another.
+fn pybgcode() -> Command {
+    let python = std::env::var_os("PYBGCODE_PYTHON").map_or_else(|| super::repo("target/pybgcode/bin/python"), PathBuf::from);
+    let mut command = Command::new(python);
+    command.arg(super::repo("tests/fixtures/bgcode.py"));
+    command
+}
+
+/// `gcode` made binary by libbgcode, its G-code blocks compressed by `compression` and encoded
+/// by `encoding` (libbgcode's names: tests/fixtures/bgcode.py).
+pub fn libbgcode_binary(gcode: &Path, compression: &str, encoding: &str) -> PathBuf {
+    let stem = gcode.file_stem().unwrap().to_string_lossy();
+    made(&format!("{stem}_{compression}_{encoding}.bgcode"), |out| {
+        run(pybgcode().arg("binary").arg(gcode).arg(out).args([compression, encoding]), "libbgcode (pybgcode)");
+    })
+}
+
+/// A binary file as libbgcode's converter makes it text, checksums verified; Err holds what
+/// libbgcode says of it.
+pub fn libbgcode_ascii(bgcode: &Path) -> Result<String, String> {
+    let out = tempfile::NamedTempFile::new().unwrap();
+    let ran = pybgcode().arg("ascii").arg(bgcode).arg(out.path()).output().expect("pybgcode: bash .ci/run installs it");
+    match ran.status.success() {
+        true => Ok(std::fs::read_to_string(out.path()).unwrap()),
+        false => Err(String::from_utf8_lossy(&ran.stderr).into_owned()),
+    }
+}
