@@ -117,3 +117,25 @@ pub fn filter(data: &[u8]) {
     let after = Mandrel::read(&written).expect("the output reads back as G-code");
     assert_eq!(after.layers, before.layers + 1, "one layer added");
 }
+
+/// The binary G-code reader; a file it reads is written back as its own bytes, and with a line
+/// put into its G-code it writes a file that reads again, with that line in its text.
+pub fn bgcode(data: &[u8]) {
+    use conformal::gcode::binary::BinaryGcode;
+    let Ok(read) = BinaryGcode::read(data) else { return };
+    let mut same = Vec::new();
+    read.blocks.write(data, &read.text, &[], &mut same).unwrap();
+    assert!(same == data, "an unchanged file is written back as its bytes");
+    let _ = Mandrel::read(&read.text);
+    // At the start of a line in the G-code (after the `; prusaslicer_config` block, if any, as
+    // the G-code lies before the print metadata in the text).
+    let text = &read.text;
+    let Some(at) = text.windows(3).position(|w| w == b"\nG1").map(|p| p + 1) else { return };
+    let line: &[u8] = b";CONFORMAL: a line\n";
+    let mut changed = Vec::new();
+    if read.blocks.write(data, text, &[(at..at, line)], &mut changed).is_err() {
+        return; // the line fell outside the G-code: refused, not written
+    }
+    let again = BinaryGcode::read(&changed).expect("a file written reads again");
+    assert!(again.text.windows(line.len()).any(|w| w == line), "the line is in the text");
+}

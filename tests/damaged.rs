@@ -131,7 +131,11 @@ fn survives(mesh: &std::path::Path, gcode: &std::path::Path, pattern: &str, what
     assert!(run.stdout.is_empty(), "{what}: wrote to stdout");
     match code {
         Some(0) => {
-            let written = std::fs::read(&out).unwrap();
+            let mut written = std::fs::read(&out).unwrap();
+            if conformal::gcode::binary::BinaryGcode::is_binary(&written) {
+                let read = conformal::gcode::binary::BinaryGcode::read(&written);
+                written = read.unwrap_or_else(|e| panic!("{what}: the binary output does not read back: {e}")).text;
+            }
             assert!(conformal::gcode::Mandrel::read(&written).is_ok(), "{what}: the output does not read back");
             true
         }
@@ -169,6 +173,53 @@ fn damaged_gcode_is_refused_or_filtered_never_a_crash() {
     assert!(accepted >= 10, "only {accepted} damaged files were filtered");
 }
 
+/// libbgcode's binary G-code of a PrusaSlicer slice, damaged at random and in the three ways a
+/// binary file's framing fails: cut short, a checksum that no longer holds, a size far beyond
+/// the file's bytes.
+#[test]
+fn damaged_binary_gcode_is_refused_or_filtered_never_a_crash() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = repo("tests/fixtures/lattice.stl");
+    let original = std::fs::read(repo("tests/fixtures/lattice_prusa.bgcode")).unwrap();
+    let mut damage = Damage(0x5eed_0003);
+    for k in 0..30 {
+        let bytes = damage.apply(k, &original);
+        let path = dir.path().join(format!("damaged_{k}.bgcode"));
+        std::fs::write(&path, &bytes).unwrap();
+        survives(&mesh, &path, "hilbert:order=3,size=6", &format!("lattice_prusa.bgcode damage {k}"));
+        conformal_fuzz_targets::bgcode(&bytes);
+    }
+    // The first G-code block (heatshrink-compressed), walked to from the file's framing.
+    let word = |at: usize| u32::from_le_bytes(original[at..at + 4].try_into().unwrap()) as usize;
+    let mut gcode_at = 10;
+    while original[gcode_at] != 1 {
+        let compressed = original[gcode_at + 2] != 0;
+        let stored = if compressed { word(gcode_at + 8) } else { word(gcode_at + 4) };
+        let params = if original[gcode_at] == 5 { 6 } else { 2 };
+        gcode_at += if compressed { 12 } else { 8 } + params + stored + 4;
+    }
+    let mut crc_broken = original.clone();
+    *crc_broken.last_mut().unwrap() ^= 0x20;
+    let mut oversized = original.clone();
+    oversized[gcode_at + 4..gcode_at + 8].copy_from_slice(&u32::MAX.to_le_bytes());
+    let cases: [(&str, Vec<u8>, &str); 4] = [
+        ("cut in its header", original[..7].to_vec(), "cut short"),
+        ("cut in a G-code block", original[..original.len() - 100].to_vec(), "runs past the end of the file"),
+        ("a flipped bit", crc_broken, "fails its CRC32 check"),
+        ("a size of 4 GiB", oversized, "claims 4294967295 bytes"),
+    ];
+    for (what, bytes, message) in cases {
+        let path = dir.path().join("part.bgcode");
+        std::fs::write(&path, &bytes).unwrap();
+        let run = conformal().args(["--mesh", mesh.to_str().unwrap(), "--pattern", "spiral", "--in-place"]).arg(&path).output().unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(1), "{what}: {stderr}");
+        assert!(stderr.contains(message) && stderr.contains("part.bgcode"), "{what}: {stderr}");
+        assert!(run.stdout.is_empty());
+        assert_eq!(std::fs::read(&path).unwrap(), bytes, "{what}: --in-place touched the file");
+    }
+}
+
 #[test]
 fn damaged_meshes_are_refused_or_used_never_a_crash() {
     let dir = tempfile::tempdir().unwrap();
@@ -197,7 +248,8 @@ mod conformal_fuzz_targets;
 #[test]
 fn the_fuzz_corpus_and_regressions_run_clean() {
     type Target = fn(&[u8]);
-    let targets: [(&str, Target); 5] = [
+    let targets: [(&str, Target); 6] = [
+        ("bgcode", conformal_fuzz_targets::bgcode),
         ("gcode", conformal_fuzz_targets::gcode),
         ("stl", conformal_fuzz_targets::stl),
         ("pattern_spec", conformal_fuzz_targets::pattern_spec),

@@ -12,10 +12,10 @@ pub const FILE_HEADER_LEN: usize = 10;
 
 /// No block of G-code holds more text than this (libbgcode's cache), so no block claims more.
 pub const MAX_GCODE_BLOCK_TEXT: usize = 65536;
-/// A bound on any block's declared size: the whole file's, for blocks of data held in it, and
-/// for an uncompressed size, what compression could make of it (deflate reaches ~1000:1, far
-/// above what G-code needs; heatshrink at most 16:9 bits, about 14:1).
-const MAX_INFLATION: usize = 1032;
+/// The most a block may claim uncompressed: far above what libbgcode writes (64 KiB of G-code a
+/// block; metadata and thumbnails of some hundred KiB), so that a damaged size is refused before
+/// anything is allocated for it.
+const MAX_BLOCK_SIZE: usize = 64 << 20;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
@@ -123,6 +123,16 @@ impl Compression {
         }
     }
 
+    /// The most `stored` bytes can give uncompressed: deflate's limit is 1032:1, heatshrink's
+    /// 16 bytes from a back-reference's 17 bits.
+    fn most_from(self, stored: usize) -> usize {
+        match self {
+            Compression::None => stored,
+            Compression::Deflate => stored.saturating_mul(1032) + 64,
+            Compression::Heatshrink11 | Compression::Heatshrink12 => stored.saturating_mul(8) + 16,
+        }
+    }
+
     fn decompress(self, data: &[u8], size: usize) -> Option<Vec<u8>> {
         match self {
             Compression::None => Some(data.to_vec()),
@@ -224,7 +234,7 @@ pub fn read_block(file: &[u8], at: usize, checksummed: bool) -> Result<Block, Bi
     if end > file.len() {
         return Err(BinaryError::Truncated { at, what: format!("a {} block of {stored} bytes", kind.name()) });
     }
-    if size > (stored + 16).saturating_mul(MAX_INFLATION) {
+    if size > compression.most_from(stored).min(MAX_BLOCK_SIZE) {
         return Err(BinaryError::Size { at, what: kind.name(), size, stored });
     }
     if checksummed {

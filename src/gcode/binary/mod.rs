@@ -33,7 +33,7 @@ pub enum BinaryError {
     BlockType { at: usize, code: u16 },
     #[error("the block at byte {at} has compression {code}, which binary G-code does not have")]
     Compression { at: usize, code: u16 },
-    #[error("the {what} block at byte {at} claims {size} bytes uncompressed from {stored} stored, more than any compression makes")]
+    #[error("the {what} block at byte {at} claims {size} bytes uncompressed from {stored} stored, more than its compression can make or a block holds: the file is damaged")]
     Size { at: usize, what: &'static str, size: usize, stored: usize },
     #[error("the {what} block at byte {at} fails its CRC32 check: the file is damaged")]
     Checksum { at: usize, what: &'static str },
