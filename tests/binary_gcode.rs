@@ -74,25 +74,49 @@ fn in_place_keeps_it_binary_with_its_compression_and_libbgcode_reads_it() {
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let (before, after) = (std::fs::read(&binary).unwrap(), std::fs::read(&target).unwrap());
         assert!(BinaryGcode::is_binary(&after), "{compression} {encoding}: --in-place did not keep it binary");
-        let theirs = libbgcode_ascii(&target).unwrap_or_else(|e| panic!("{compression} {encoding}: libbgcode refuses it: {e}"));
+        let theirs =
+            libbgcode_ascii(&target).unwrap_or_else(|e| panic!("{compression} {encoding}: libbgcode refuses it: {e}"));
         // The same job asked for text gives what libbgcode reads in the binary file.
-        let text = conformal().current_dir(repo("")).args(JOB).args(["--output-format", "ascii"]).arg(&binary).output().unwrap();
+        let text = conformal()
+            .current_dir(repo(""))
+            .args(JOB)
+            .args(["--output-format", "ascii"])
+            .arg(&binary)
+            .output()
+            .unwrap();
         assert!(text.status.success());
-        assert!(theirs.as_bytes() == text.stdout, "{compression} {encoding}: libbgcode reads other text than conformal's");
+        assert!(
+            theirs.as_bytes() == text.stdout,
+            "{compression} {encoding}: libbgcode reads other text than conformal's"
+        );
         // The pattern's lines are the text job's, apart from what MeatPack drops of G lines
         // (their comments: the new block has none).
-        let block = |g: &str| g.lines().skip_while(|l| !l.starts_with(";CONFORMAL")).take_while(|l| !l.starts_with(";TYPE:Custom")).map(str::to_string).collect::<Vec<_>>();
+        let block = |g: &str| {
+            g.lines()
+                .skip_while(|l| !l.starts_with(";CONFORMAL"))
+                .take_while(|l| !l.starts_with(";TYPE:Custom"))
+                .map(str::to_string)
+                .collect::<Vec<_>>()
+        };
         assert!(block(&theirs).len() > 100);
         assert_eq!(block(&theirs), block(&ascii_job), "{compression} {encoding}");
         // Every block keeps its compression, and the G-code blocks the pattern does not go in
         // are the mandrel's own bytes.
         let (old, new) = (blocks(&before), blocks(&after));
-        let kinds = |b: &[(u16, u16, std::ops::Range<usize>)]| b.iter().map(|(k, c, _)| (*k, *c)).collect::<std::collections::BTreeSet<_>>();
+        let kinds = |b: &[(u16, u16, std::ops::Range<usize>)]| {
+            b.iter().map(|(k, c, _)| (*k, *c)).collect::<std::collections::BTreeSet<_>>()
+        };
         assert_eq!(kinds(&old), kinds(&new), "{compression} {encoding}: block types and compressions");
-        let gcode = |b: &[(u16, u16, std::ops::Range<usize>)], f: &[u8]| b.iter().filter(|(k, ..)| *k == 1).map(|(.., r)| f[r.clone()].to_vec()).collect::<Vec<_>>();
+        let gcode = |b: &[(u16, u16, std::ops::Range<usize>)], f: &[u8]| {
+            b.iter().filter(|(k, ..)| *k == 1).map(|(.., r)| f[r.clone()].to_vec()).collect::<Vec<_>>()
+        };
         let (old_gcode, new_gcode) = (gcode(&old, &before), gcode(&new, &after));
         let kept = old_gcode.iter().filter(|b| new_gcode.contains(b)).count();
-        assert_eq!(kept, old_gcode.len() - 1, "{compression} {encoding}: only the block the pattern goes in is written anew");
+        assert_eq!(
+            kept,
+            old_gcode.len() - 1,
+            "{compression} {encoding}: only the block the pattern goes in is written anew"
+        );
     }
 }
 
@@ -105,7 +129,12 @@ fn the_statistics_count_the_pattern_in_both_metadata_blocks() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let before = libbgcode_ascii(&binary).unwrap();
     let after = libbgcode_ascii(&target).unwrap();
-    let values = |text: &str, key: &str| text.lines().filter_map(|l| l.strip_prefix(&format!("; {key} = "))).map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>();
+    let values = |text: &str, key: &str| {
+        text.lines()
+            .filter_map(|l| l.strip_prefix(&format!("; {key} = ")))
+            .map(|v| v.parse::<f64>().unwrap())
+            .collect::<Vec<_>>()
+    };
     let (old, new) = (values(&before, "filament used [mm]"), values(&after, "filament used [mm]"));
     assert_eq!(old.len(), 2, "printer and print metadata both give it");
     assert_eq!(new.len(), 2);
@@ -127,7 +156,13 @@ fn a_real_prusaslicer_slice_with_a_raft_goes_through_binary() {
     let text = libbgcode_ascii(&target).unwrap();
     let from_text = conformal().current_dir(repo("")).args(args).arg("/dev/null").arg(&slice).output().unwrap();
     assert!(from_text.status.success(), "{}", String::from_utf8_lossy(&from_text.stderr));
-    let block = |g: &str| g.lines().skip_while(|l| !l.starts_with(";CONFORMAL")).take_while(|l| !l.starts_with(";TYPE:Custom")).map(str::to_string).collect::<Vec<_>>();
+    let block = |g: &str| {
+        g.lines()
+            .skip_while(|l| !l.starts_with(";CONFORMAL"))
+            .take_while(|l| !l.starts_with(";TYPE:Custom"))
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
     let text_block = block(std::str::from_utf8(&from_text.stdout).unwrap());
     assert!(text_block.len() > 50);
     assert_eq!(block(&text), text_block, "the binary file's pattern is the text file's");

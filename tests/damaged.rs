@@ -211,7 +211,11 @@ fn damaged_binary_gcode_is_refused_or_filtered_never_a_crash() {
     for (what, bytes, message) in cases {
         let path = dir.path().join("part.bgcode");
         std::fs::write(&path, &bytes).unwrap();
-        let run = conformal().args(["--mesh", mesh.to_str().unwrap(), "--pattern", "spiral", "--in-place"]).arg(&path).output().unwrap();
+        let run = conformal()
+            .args(["--mesh", mesh.to_str().unwrap(), "--pattern", "spiral", "--in-place"])
+            .arg(&path)
+            .output()
+            .unwrap();
         let stderr = String::from_utf8_lossy(&run.stderr);
         assert_eq!(run.status.code(), Some(1), "{what}: {stderr}");
         assert!(stderr.contains(message) && stderr.contains("part.bgcode"), "{what}: {stderr}");

@@ -72,9 +72,13 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             pending.persist()
         }
         None => match &binary {
-            Some((original, blocks)) if binary_out => write_output(target, |w| blocks.write_combined(original, &file, combined, w)),
+            Some((original, blocks)) if binary_out => {
+                write_output(target, |w| blocks.write_combined(original, &file, combined, w))
+            }
             None if binary_out => {
-                return Err(Error::Usage("--output-format binary needs binary G-code as INPUT, for its blocks' compression".into()));
+                return Err(Error::Usage(
+                    "--output-format binary needs binary G-code as INPUT, for its blocks' compression".into(),
+                ));
             }
             _ => write_output(target, |w| combined.write_to(&file, w)),
         },
@@ -95,7 +99,9 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
 /// Whether the file starts as binary G-code does (an unreadable one is reported when it is read).
 fn starts_binary(path: &Path) -> bool {
     let mut magic = [0; 4];
-    File::open(path).and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic)).is_ok_and(|()| BinaryGcode::is_binary(&magic))
+    File::open(path)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
+        .is_ok_and(|()| BinaryGcode::is_binary(&magic))
 }
 
 /// Reads the inputs and works the job out, handing on each stretch of the G-code to `pass` as
@@ -111,7 +117,10 @@ pub fn prepare(
     let patterns = parse_patterns(&p.pattern)?;
     Frame::new(p.direction)?;
     let input = args.input.as_deref();
+    let decoding = Instant::now();
     let gcode = read_gcode(input)?;
+    // A binary file's decoding is part of reading its G-code (a text file's is mapped).
+    let decode_s = if gcode.binary.is_some() { decoding.elapsed().as_secs_f64() } else { 0.0 };
     let file = gcode.text;
     let mut laps = Laps::start();
     let mut read_mesh_s = 0.0;
@@ -126,6 +135,7 @@ pub fn prepare(
     let options = args.options(on_collision);
     let mut job = Job::new_passing(&file, &mesh, &patterns, &options, &|range| pass(&file, range))?;
     job.report_mut().timings.read_mesh_s = read_mesh_s;
+    job.report_mut().timings.read_gcode_s += decode_s;
     for warning in job.warnings().iter().filter(|w| args.verbose || !w.is_detail()) {
         eprintln!("conformal: {}: {warning}", warning.kind());
     }

@@ -98,7 +98,8 @@ pub fn made(name: &str, make: impl FnOnce(&Path)) -> PathBuf {
 /// The Python that has Prusa's libbgcode bindings (pybgcode, from PyPI): .ci/run makes it in
 /// target/pybgcode; PYBGCODE_PYTHON names another.
 fn pybgcode() -> Command {
-    let python = std::env::var_os("PYBGCODE_PYTHON").map_or_else(|| super::repo("target/pybgcode/bin/python"), PathBuf::from);
+    let python =
+        std::env::var_os("PYBGCODE_PYTHON").map_or_else(|| super::repo("target/pybgcode/bin/python"), PathBuf::from);
     let mut command = Command::new(python);
     command.arg(super::repo("tests/fixtures/bgcode.py"));
     command

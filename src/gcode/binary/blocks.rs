@@ -96,30 +96,18 @@ impl Compression {
         }
     }
 
-    fn heatshrink(self) -> Option<heatshrink::Config> {
-        let window = match self {
-            Compression::Heatshrink11 => 11,
-            Compression::Heatshrink12 => 12,
-            _ => return None,
-        };
-        heatshrink::Config::new(window, 4).ok()
-    }
-
     fn compress(self, data: &[u8]) -> Vec<u8> {
         match self {
             Compression::None => data.to_vec(),
             Compression::Deflate => {
                 let mut encoder = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
-                encoder.write_all(data).and_then(|()| encoder.finish()).unwrap_or_else(|_| unreachable!("a Vec takes every write"))
+                encoder
+                    .write_all(data)
+                    .and_then(|()| encoder.finish())
+                    .unwrap_or_else(|_| unreachable!("a Vec takes every write"))
             }
-            Compression::Heatshrink11 | Compression::Heatshrink12 => {
-                let config = self.heatshrink().unwrap_or_else(|| unreachable!("a heatshrink compression"));
-                // 9 bits a byte when nothing repeats, and the last byte's padding.
-                let mut out = vec![0; data.len() * 9 / 8 + 2];
-                let len = heatshrink::encode(data, &mut out, &config).map(<[u8]>::len).unwrap_or_else(|_| unreachable!("sized above"));
-                out.truncate(len);
-                out
-            }
+            Compression::Heatshrink11 => super::heatshrink::encode(data, 11, 4),
+            Compression::Heatshrink12 => super::heatshrink::encode(data, 12, 4),
         }
     }
 
@@ -133,24 +121,21 @@ impl Compression {
         }
     }
 
-    fn decompress(self, data: &[u8], size: usize) -> Option<Vec<u8>> {
+    /// `data` decompressed into `out`, if it makes exactly `size` bytes.
+    fn decompress(self, data: &[u8], size: usize, out: &mut Vec<u8>) -> bool {
+        out.clear();
         match self {
-            Compression::None => Some(data.to_vec()),
+            Compression::None => out.extend_from_slice(data),
             Compression::Deflate => {
-                let mut out = Vec::with_capacity(size);
-                flate2::read::ZlibDecoder::new(data).take(size as u64 + 1).read_to_end(&mut out).ok()?;
-                (out.len() == size).then_some(out)
+                let read = flate2::read::ZlibDecoder::new(data).take(size as u64 + 1).read_to_end(out);
+                if read.is_err() {
+                    return false;
+                }
             }
-            Compression::Heatshrink11 | Compression::Heatshrink12 => {
-                // The decoder wants a byte to spare; more decoded than declared is an error.
-                let mut out = vec![0; size + 1];
-                let len = heatshrink::decode(data, &mut out, &self.heatshrink()?).ok()?.len();
-                (len == size).then(|| {
-                    out.truncate(size);
-                    out
-                })
-            }
+            Compression::Heatshrink11 => return super::heatshrink::decode(data, 11, 4, size, out),
+            Compression::Heatshrink12 => return super::heatshrink::decode(data, 12, 4, size, out),
         }
+        out.len() == size
     }
 }
 
@@ -174,10 +159,16 @@ impl Block {
         u16::from_le_bytes([self.params[0], self.params[1]])
     }
 
-    /// Its data, uncompressed (still MeatPacked, for G-code).
-    pub fn data(&self, file: &[u8]) -> Result<Vec<u8>, BinaryError> {
-        let at = self.bytes.start;
-        self.compression.decompress(&file[self.stored.clone()], self.size).ok_or(BinaryError::Decompress { at, what: self.kind.name() })
+    /// Its data, uncompressed (still MeatPacked, for G-code): in the file, or in `scratch`.
+    pub fn data<'a>(&self, file: &'a [u8], scratch: &'a mut Vec<u8>) -> Result<&'a [u8], BinaryError> {
+        let stored = &file[self.stored.clone()];
+        if self.compression == Compression::None {
+            return Ok(stored);
+        }
+        match self.compression.decompress(stored, self.size, scratch) {
+            true => Ok(scratch),
+            false => Err(BinaryError::Decompress { at: self.bytes.start, what: self.kind.name() }),
+        }
     }
 }
 
@@ -293,10 +284,14 @@ impl GcodeEncoding {
         })
     }
 
-    pub fn decode(self, data: &[u8]) -> Vec<u8> {
+    /// A block's text as libbgcode's converter writes it, unpacked by way of `scratch`.
+    pub fn decode(self, data: &[u8], scratch: &mut Vec<u8>) -> Vec<u8> {
         match self {
-            GcodeEncoding::None => data.to_vec(),
-            GcodeEncoding::MeatPack | GcodeEncoding::MeatPackComments => meatpack::decode(data),
+            GcodeEncoding::None => meatpack::converted_lines(data, false),
+            GcodeEncoding::MeatPack | GcodeEncoding::MeatPackComments => {
+                meatpack::unpack(data, scratch);
+                meatpack::converted_lines(scratch, true)
+            }
         }
     }
 

@@ -32,114 +32,184 @@ fn code_of(c: u8) -> Option<u8> {
 }
 
 /// The parameter letters before which the reader puts back a space in a G line.
-fn is_g_parameter(c: u8) -> bool {
-    b"XYZEFIJRSGPWHCA".contains(&c)
+const G_PARAMETER: [bool; 256] = {
+    let mut table = [false; 256];
+    let letters = b"XYZEFIJRSGPWHCA";
+    let mut i = 0;
+    while i < letters.len() {
+        table[letters[i] as usize] = true;
+        i += 1;
+    }
+    table
+};
+
+/// What a packed byte gives when no full character is due: up to two characters, how many full
+/// characters follow, and the packed one held back until they have come.
+#[derive(Clone, Copy, Default)]
+struct Unpacked {
+    chars: [u8; 2],
+    count: u8,
+    full_due: u8,
+    held: u8,
 }
 
-/// The unpacker's state between bytes.
-#[derive(Default)]
+const fn char_of(code: usize, no_spaces: usize) -> u8 {
+    if code == 11 && no_spaces == 1 { b'E' } else { CODES[code] }
+}
+
+/// `UNPACKED[no_spaces][byte]`.
+const UNPACKED: [[Unpacked; 256]; 2] = {
+    let mut table = [[Unpacked { chars: [0; 2], count: 0, full_due: 0, held: 0 }; 256]; 2];
+    let mut mode = 0;
+    while mode < 2 {
+        let mut byte = 0;
+        while byte < 256 {
+            let (low, high) = (byte & 0x0F, byte >> 4);
+            let entry = &mut table[mode][byte];
+            if low == NOT_PACKED as usize {
+                entry.full_due = if high == NOT_PACKED as usize { 2 } else { 1 };
+                if high != NOT_PACKED as usize {
+                    entry.held = char_of(high, mode);
+                }
+            } else {
+                entry.chars[0] = char_of(low, mode);
+                entry.count = 1;
+                if entry.chars[0] != b'\n' {
+                    if high == NOT_PACKED as usize {
+                        entry.full_due = 1;
+                    } else {
+                        entry.chars[1] = char_of(high, mode);
+                        entry.count = 2;
+                    }
+                }
+            }
+            byte += 1;
+        }
+        mode += 1;
+    }
+    table
+};
+
+/// The unpacker between bytes.
 struct Unpacker {
+    out: Vec<u8>,
+    len: usize,
     unpacking: bool,
     no_spaces: bool,
-    full_chars_due: usize,
+    full_due: usize,
     held: u8,
-    out: [u8; 4],
-    count: usize,
 }
 
 impl Unpacker {
+    #[inline(always)]
     fn put(&mut self, c: u8) {
-        self.out[self.count] = c;
-        self.count += 1;
+        self.out[self.len] = c;
+        self.len += 1;
     }
 
-    fn char_of(&self, code: u8) -> u8 {
-        if code == 11 && self.no_spaces { b'E' } else { CODES[code as usize] }
-    }
-
-    /// At most two characters a call, and two calls a byte: `out` never fills.
+    #[inline(always)]
     fn receive(&mut self, c: u8) {
         if !self.unpacking {
             self.put(c);
-        } else if self.full_chars_due > 0 {
+        } else if self.full_due > 0 {
             self.put(c);
             if self.held > 0 {
                 self.put(self.held);
                 self.held = 0;
             }
-            self.full_chars_due -= 1;
+            self.full_due -= 1;
         } else {
-            let first_full = c & 0x0F == NOT_PACKED;
-            let second_full = c >> 4 == NOT_PACKED;
-            if first_full {
-                self.full_chars_due += if second_full { 2 } else { 1 };
-                if !second_full {
-                    self.held = self.char_of(c >> 4);
-                }
-            } else {
-                let first = self.char_of(c & 0x0F);
-                self.put(first);
-                if first != b'\n' {
-                    if second_full {
-                        self.full_chars_due += 1;
-                    } else {
-                        self.put(self.char_of(c >> 4));
-                    }
-                }
+            let entry = UNPACKED[usize::from(self.no_spaces)][c as usize];
+            self.out[self.len..self.len + 2].copy_from_slice(&entry.chars);
+            self.len += entry.count as usize;
+            self.full_due += entry.full_due as usize;
+            if entry.held > 0 {
+                self.held = entry.held;
             }
         }
     }
 }
 
-/// Unpacks a block's bytes into its text.
-pub fn decode(packed: &[u8]) -> Vec<u8> {
-    let mut text = Vec::with_capacity(packed.len() * 2);
-    let mut unpacker = Unpacker::default();
+/// Unpacks a block's bytes into `out`: the characters they stand for, before libbgcode's
+/// touches to its lines (`converted_lines`).
+pub fn unpack(packed: &[u8], out: &mut Vec<u8>) {
+    // Each byte unpacks to at most two characters, and with a signal byte held from before it,
+    // four. The buffer is the caller's, kept from block to block: a fresh one of this size a
+    // block is a fresh mapping, and its page faults, each time.
+    let mut buffer = std::mem::take(out);
+    buffer.resize(packed.len() * 4 + 8, 0);
+    let mut u = Unpacker { out: buffer, len: 0, unpacking: false, no_spaces: false, full_due: 0, held: 0 };
     let mut command_active = false;
-    let mut signals = 0;
-    let mut in_g_line = false;
+    let mut signal_seen = false;
     for &byte in packed {
-        unpacker.count = 0;
         if byte == SIGNAL {
-            if signals > 0 {
+            if signal_seen {
                 command_active = true;
-                signals = 0;
-            } else {
-                signals += 1;
             }
+            signal_seen = !signal_seen;
         } else if command_active {
             match byte {
-                ENABLE_PACKING => unpacker.unpacking = true,
-                DISABLE_PACKING | RESET_ALL => unpacker.unpacking = false,
-                ENABLE_NO_SPACES => unpacker.no_spaces = true,
-                DISABLE_NO_SPACES => unpacker.no_spaces = false,
+                ENABLE_PACKING => u.unpacking = true,
+                DISABLE_PACKING | RESET_ALL => u.unpacking = false,
+                ENABLE_NO_SPACES => u.no_spaces = true,
+                DISABLE_NO_SPACES => u.no_spaces = false,
                 _ => {}
             }
             command_active = false;
         } else {
-            if signals > 0 {
-                unpacker.receive(SIGNAL);
-                signals = 0;
+            if signal_seen {
+                u.receive(SIGNAL);
+                signal_seen = false;
             }
-            unpacker.receive(byte);
-        }
-        for &c in &unpacker.out[..unpacker.count] {
-            let last = text.last().copied();
-            let starts_g_line = c == b'G' && last.is_none_or(|l| l == b'\n');
-            if starts_g_line {
-                in_g_line = true;
-            } else if c == b'\n' {
-                in_g_line = false;
-            }
-            if !starts_g_line && in_g_line && last != Some(b' ') && is_g_parameter(c) {
-                text.push(b' ');
-            }
-            if c != b'\n' || text.last().is_none_or(|&l| l != b'\n') {
-                text.push(c);
-            }
+            u.receive(byte);
         }
     }
-    text
+    u.out.truncate(u.len);
+    *out = u.out;
+}
+
+/// A G-code block's text as libbgcode's converter writes it: without the lines that hold
+/// nothing but blanks or an empty comment, and, for MeatPack (`g_spaces`), with a space put back
+/// before each parameter of a G line (a line that starts with `G`) where there is none.
+pub fn converted_lines(text: &[u8], g_spaces: bool) -> Vec<u8> {
+    // At most a space before every other character, and a newline at the end.
+    let mut out = vec![0; text.len() * 2 + 1];
+    let mut len = 0;
+    for line in text.split(|&b| b == b'\n') {
+        let blank = |b: &u8| *b == b' ' || *b == b'\t';
+        let empty = match line.first() {
+            None => true,
+            Some(b' ' | b'\t' | b';') => match line.iter().position(|b| !blank(b)) {
+                None => true,
+                Some(first) => line[first] == b';' && line[first + 1..].iter().all(blank),
+            },
+            Some(_) => false,
+        };
+        if empty {
+            continue;
+        }
+        if g_spaces && line[0] == b'G' {
+            out[len] = b'G';
+            len += 1;
+            let mut previous = b'G';
+            for &c in &line[1..] {
+                if G_PARAMETER[c as usize] && previous != b' ' {
+                    out[len] = b' ';
+                    len += 1;
+                }
+                out[len] = c;
+                len += 1;
+                previous = c;
+            }
+        } else {
+            out[len..len + line.len()].copy_from_slice(line);
+            len += line.len();
+        }
+        out[len] = b'\n';
+        len += 1;
+    }
+    out.truncate(len);
+    out
 }
 
 /// Packs a block's text; `keep_comments` is the comment-keeping variant PrusaSlicer writes.
@@ -201,7 +271,8 @@ fn trim(text: &[u8]) -> &[u8] {
 /// A G line (a `G` then a digit anywhere in it) with its spaces dropped, `e`, `g` and `x`
 /// upper-cased, and a `*` checksum recomputed; any other line as it is.
 fn unified(line: &[u8]) -> Vec<u8> {
-    let is_g_line = line.iter().position(|&b| b == b'G').is_some_and(|g| line.get(g + 1).is_some_and(u8::is_ascii_digit));
+    let is_g_line =
+        line.iter().position(|&b| b == b'G').is_some_and(|g| line.get(g + 1).is_some_and(u8::is_ascii_digit));
     if !is_g_line {
         return line.to_vec();
     }
@@ -234,12 +305,17 @@ mod tests {
         let text = b"G1 X10.5 Y-3 E0.04\nM104 S200\n;TYPE:External perimeter\nG1 F1800 ; slow\n";
         let packed = encode(text, true);
         assert!(packed.len() < text.len());
-        assert_eq!(decode(&packed), b"G1 X10.5 Y-3 E0.04\nM104 S200\n;TYPE:External perimeter\nG1 F1800\n");
+        let mut text = Vec::new();
+        unpack(&packed, &mut text);
+        let text = converted_lines(&text, true);
+        assert_eq!(text, b"G1 X10.5 Y-3 E0.04\nM104 S200\n;TYPE:External perimeter\nG1 F1800\n");
     }
 
     #[test]
     fn plain_meatpack_drops_comment_lines() {
         let packed = encode(b";LAYER_CHANGE\nG1 Z0.2\n", false);
-        assert_eq!(decode(&packed), b"G1 Z0.2\n");
+        let mut text = Vec::new();
+        unpack(&packed, &mut text);
+        assert_eq!(converted_lines(&text, true), b"G1 Z0.2\n");
     }
 }

@@ -17,7 +17,11 @@ pub enum DecodeError {
 pub fn decode(data: &[u8], encoding: u16) -> Result<Vec<(String, String)>, DecodeError> {
     let text = std::str::from_utf8(data).map_err(DecodeError::NotText)?;
     match encoding {
-        INI => Ok(text.split('\n').filter_map(|item| item.split_once('=')).map(|(k, v)| (k.to_string(), v.to_string())).collect()),
+        INI => Ok(text
+            .split('\n')
+            .filter_map(|item| item.split_once('='))
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()),
         JSON => Ok(vec![(String::new(), text.to_string())]),
         other => Err(DecodeError::Encoding(other)),
     }
@@ -57,7 +61,9 @@ pub fn text(kind: Kind, encoding: u16, pairs: &[(String, String)]) -> Vec<u8> {
             let json = pairs.iter().map(|(_, v)| v.as_str()).collect::<String>();
             format!("\n; prusaslicer_json_config = begin\n; {json}\n; prusaslicer_json_config = end\n")
         }
-        Kind::SlicerMetadata => format!("\n; prusaslicer_config = begin\n{}; prusaslicer_config = end\n\n", lines(pairs)),
+        Kind::SlicerMetadata => {
+            format!("\n; prusaslicer_config = begin\n{}; prusaslicer_config = end\n\n", lines(pairs))
+        }
         _ => lines(pairs),
     };
     text.into_bytes()
@@ -66,7 +72,9 @@ pub fn text(kind: Kind, encoding: u16, pairs: &[(String, String)]) -> Vec<u8> {
 /// The pairs back from a metadata block's text, changed or not.
 pub fn parse(text: &[u8], encoding: u16) -> Vec<(String, String)> {
     let text = String::from_utf8_lossy(text);
-    let body = text.lines().filter(|line| !line.trim().is_empty() && !line.ends_with("config = begin") && !line.ends_with("config = end"));
+    let body = text
+        .lines()
+        .filter(|line| !line.trim().is_empty() && !line.ends_with("config = begin") && !line.ends_with("config = end"));
     let body = body.map(|line| line.strip_prefix("; ").unwrap_or(line));
     if encoding == JSON {
         return vec![(String::new(), body.collect())];

@@ -8,6 +8,7 @@
 //! and encoding, so the file keeps the parameters its slicer chose.
 
 mod blocks;
+mod heatshrink;
 mod meatpack;
 mod metadata;
 
@@ -33,7 +34,9 @@ pub enum BinaryError {
     BlockType { at: usize, code: u16 },
     #[error("the block at byte {at} has compression {code}, which binary G-code does not have")]
     Compression { at: usize, code: u16 },
-    #[error("the {what} block at byte {at} claims {size} bytes uncompressed from {stored} stored, more than its compression can make or a block holds: the file is damaged")]
+    #[error(
+        "the {what} block at byte {at} claims {size} bytes uncompressed from {stored} stored, more than its compression can make or a block holds: the file is damaged"
+    )]
     Size { at: usize, what: &'static str, size: usize, stored: usize },
     #[error("the {what} block at byte {at} fails its CRC32 check: the file is damaged")]
     Checksum { at: usize, what: &'static str },
@@ -104,10 +107,16 @@ impl BinaryGcode {
             found.push(block);
         }
         check_order(&found)?;
-        if let Some(b) = found.iter().find(|b| b.kind == Kind::Gcode && GcodeEncoding::from_u16(b.encoding()) == Some(GcodeEncoding::MeatPack)) {
+        if let Some(b) = found
+            .iter()
+            .find(|b| b.kind == Kind::Gcode && GcodeEncoding::from_u16(b.encoding()) == Some(GcodeEncoding::MeatPack))
+        {
             return Err(BinaryError::NoComments { at: b.bytes.start });
         }
-        let texts: Vec<Vec<u8>> = found.par_iter().map(|block| block_text(file, block)).collect::<Result<_, _>>()?;
+        let texts: Vec<Vec<u8>> = found
+            .par_iter()
+            .map_init(Scratch::default, |scratch, block| block_text(file, block, scratch))
+            .collect::<Result<_, _>>()?;
         let mut text = Vec::with_capacity(texts.iter().map(Vec::len).sum::<usize>() + 4);
         let mut regions = vec![0..0; found.len()];
         // libbgcode's order: the header's metadata and thumbnails, the G-code, then the print and
@@ -115,7 +124,11 @@ impl BinaryGcode {
         let head = found.iter().position(|b| b.kind == Kind::PrintMetadata).unwrap_or(found.len());
         let gcode = found.iter().position(|b| b.kind == Kind::Gcode).unwrap_or(found.len());
         let slicer: Vec<usize> = (head..gcode).filter(|&i| found[i].kind == Kind::SlicerMetadata).collect();
-        let json_first = slicer.iter().copied().filter(|&i| found[i].encoding() == 1).chain(slicer.iter().copied().filter(|&i| found[i].encoding() != 1));
+        let json_first = slicer
+            .iter()
+            .copied()
+            .filter(|&i| found[i].encoding() == 1)
+            .chain(slicer.iter().copied().filter(|&i| found[i].encoding() != 1));
         let order = (0..head).chain(gcode..found.len()).chain(head..(head + 1).min(gcode)).chain(json_first);
         for i in order {
             let start = text.len();
@@ -135,7 +148,7 @@ impl BinaryGcode {
         out.write_all(&blocks::file_header(self.checksummed))?;
         let print_metadata = self.blocks.iter().position(|b| b.kind == Kind::PrintMetadata);
         let new_stats = print_metadata
-            .filter(|&i| owners.iter().any(|&o| o == i))
+            .filter(|i| owners.contains(i))
             .map(|i| metadata::parse(&self.changed(text, i..i + 1, changes, &owners), self.blocks[i].encoding()));
         let mut i = 0;
         while i < self.blocks.len() {
@@ -143,7 +156,9 @@ impl BinaryGcode {
             let touched = |j: usize| owners.contains(&j);
             match block.kind {
                 Kind::Gcode => {
-                    let run_end = (i..self.blocks.len()).find(|&j| !touched(j) || self.blocks[j].kind != Kind::Gcode).unwrap_or(self.blocks.len());
+                    let run_end = (i..self.blocks.len())
+                        .find(|&j| !touched(j) || self.blocks[j].kind != Kind::Gcode)
+                        .unwrap_or(self.blocks.len());
                     if run_end == i {
                         out.write_all(&file[block.bytes.clone()])?;
                         i += 1;
@@ -190,13 +205,26 @@ impl BinaryGcode {
             .iter()
             .map(|(range, _)| {
                 let at = range.start;
-                let gcode_ending_here = self.regions.iter().zip(&self.blocks).position(|(r, b)| b.kind == Kind::Gcode && r.end == at && range.is_empty());
+                let gcode_ending_here = self
+                    .regions
+                    .iter()
+                    .zip(&self.blocks)
+                    .position(|(r, b)| b.kind == Kind::Gcode && r.end == at && range.is_empty());
                 let inside = self.regions.iter().position(|r| r.start <= at && at < r.end);
-                let owner = gcode_ending_here.or(inside).ok_or_else(|| io::Error::other(format!("a change at byte {at} of the text lies in no block")))?;
+                let owner = gcode_ending_here
+                    .or(inside)
+                    .ok_or_else(|| io::Error::other(format!("a change at byte {at} of the text lies in no block")))?;
                 let region = &self.regions[owner];
-                let joined_end = (owner..self.blocks.len()).take_while(|&j| self.blocks[j].kind == self.blocks[owner].kind).map(|j| self.regions[j].end).max().unwrap_or(region.end);
+                let joined_end = (owner..self.blocks.len())
+                    .take_while(|&j| self.blocks[j].kind == self.blocks[owner].kind)
+                    .map(|j| self.regions[j].end)
+                    .max()
+                    .unwrap_or(region.end);
                 if range.end > joined_end {
-                    return Err(io::Error::other(format!("a change at byte {at} of the text runs past its {} block", self.blocks[owner].kind.name())));
+                    return Err(io::Error::other(format!(
+                        "a change at byte {at} of the text runs past its {} block",
+                        self.blocks[owner].kind.name()
+                    )));
                 }
                 Ok(owner)
             })
@@ -237,7 +265,15 @@ impl BinaryGcode {
         }
         let written: Vec<Vec<u8>> = chunks
             .into_par_iter()
-            .map(|chunk| blocks::write_block(Kind::Gcode, like.compression, &like.params, &encoding.encode(&text[chunk]), self.checksummed))
+            .map(|chunk| {
+                blocks::write_block(
+                    Kind::Gcode,
+                    like.compression,
+                    &like.params,
+                    &encoding.encode(&text[chunk]),
+                    self.checksummed,
+                )
+            })
             .collect();
         written.iter().try_for_each(|block| out.write_all(block))
     }
@@ -286,25 +322,44 @@ fn check_order(found: &[Block]) -> Result<(), BinaryError> {
         stage = next.max(stage);
     }
     if stage < 4 {
-        let expected = ["a printer metadata block", "a printer metadata block", "a print metadata block", "a slicer metadata block"][stage];
-        return Err(BinaryError::Truncated { at: found.last().map_or(blocks::FILE_HEADER_LEN, |b| b.bytes.end), what: format!("{expected}, which binary G-code must have,") });
+        let expected = [
+            "a printer metadata block",
+            "a printer metadata block",
+            "a print metadata block",
+            "a slicer metadata block",
+        ][stage];
+        return Err(BinaryError::Truncated {
+            at: found.last().map_or(blocks::FILE_HEADER_LEN, |b| b.bytes.end),
+            what: format!("{expected}, which binary G-code must have,"),
+        });
     }
     Ok(())
 }
 
+/// Buffers kept from block to block on each thread.
+#[derive(Default)]
+struct Scratch {
+    data: Vec<u8>,
+    unpacked: Vec<u8>,
+}
+
 /// A block's text, as libbgcode's converter writes it.
-fn block_text(file: &[u8], block: &Block) -> Result<Vec<u8>, BinaryError> {
-    let data = block.data(file)?;
+fn block_text(file: &[u8], block: &Block, scratch: &mut Scratch) -> Result<Vec<u8>, BinaryError> {
+    let data = block.data(file, &mut scratch.data)?;
     let at = block.bytes.start;
     let what = block.kind.name();
     match block.kind {
         Kind::Gcode => {
-            let encoding = GcodeEncoding::from_u16(block.encoding()).ok_or(BinaryError::Encoding { at, what, code: block.encoding() })?;
-            Ok(without_empty_lines(&encoding.decode(&data)))
+            let encoding = GcodeEncoding::from_u16(block.encoding()).ok_or(BinaryError::Encoding {
+                at,
+                what,
+                code: block.encoding(),
+            })?;
+            Ok(encoding.decode(data, &mut scratch.unpacked))
         }
-        Kind::Thumbnail => Ok(metadata::thumbnail_text(&block.params, &data)),
+        Kind::Thumbnail => Ok(metadata::thumbnail_text(&block.params, data)),
         kind => {
-            let pairs = metadata::decode(&data, block.encoding()).map_err(|e| match e {
+            let pairs = metadata::decode(data, block.encoding()).map_err(|e| match e {
                 metadata::DecodeError::Encoding(code) => BinaryError::Encoding { at, what, code },
                 metadata::DecodeError::NotText(error) => BinaryError::NotText { at, what, error },
             })?;
@@ -312,24 +367,3 @@ fn block_text(file: &[u8], block: &Block) -> Result<Vec<u8>, BinaryError> {
         }
     }
 }
-
-/// libbgcode leaves out lines that hold nothing but blanks or an empty comment.
-fn without_empty_lines(text: &[u8]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(text.len() + 1);
-    for line in text.split(|&b| b == b'\n') {
-        let blank = |b: &&u8| **b == b' ' || **b == b'\t';
-        let mut rest = line.iter().skip_while(blank);
-        let empty = match rest.next() {
-            None => true,
-            Some(b';') => rest.all(|b| blank(&b)),
-            Some(_) => false,
-        };
-        if !empty {
-            out.extend_from_slice(line);
-            out.push(b'\n');
-        }
-    }
-    // `split` gives a last, empty piece after a final newline; only text before it counts.
-    out
-}
-
