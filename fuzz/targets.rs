@@ -139,3 +139,14 @@ pub fn bgcode(data: &[u8]) {
     let again = BinaryGcode::read(&changed).expect("a file written reads again");
     assert!(again.text.windows(line.len()).any(|w| w == line), "the line is in the text");
 }
+
+/// The 3MF reader, and the index over the plate it read.
+pub fn threemf(data: &[u8]) {
+    let Ok(plate) = conformal::mesh::read_3mf(data, None) else { return };
+    assert!(!plate.mesh.triangles.is_empty() && !plate.objects.is_empty());
+    let index = PlanarIndex::build(&plate.mesh, Frame::new(DVec3::NEG_Z).unwrap());
+    let (lo, hi) = index.footprint();
+    if let Some(hit) = index.first_hit((lo + hi) * 0.5) {
+        assert!((hit.triangle as usize) < plate.mesh.triangles.len());
+    }
+}

@@ -3,7 +3,7 @@
 use crate::gcode::GcodeError;
 use crate::gcode::mandrel::Bed;
 use crate::gcode::placement::PlacementError;
-use crate::mesh::StlError;
+use crate::mesh::{StlError, ThreeMfError};
 use crate::mesh::frame::FrameError;
 use crate::pattern::PatternError;
 use crate::projection::ProjectionError;
@@ -14,6 +14,8 @@ pub enum Error {
     Io { path: String, source: std::io::Error },
     #[error("mesh {path}: {source}")]
     Mesh { path: String, source: StlError },
+    #[error("mesh {path}: {source}")]
+    ThreeMf { path: String, source: ThreeMfError },
     #[error("G-code {path}: {source}")]
     Gcode { path: String, source: GcodeError },
     #[error("pattern `{spec}`: {source}")]

@@ -252,8 +252,9 @@ mod conformal_fuzz_targets;
 #[test]
 fn the_fuzz_corpus_and_regressions_run_clean() {
     type Target = fn(&[u8]);
-    let targets: [(&str, Target); 6] = [
+    let targets: [(&str, Target); 7] = [
         ("bgcode", conformal_fuzz_targets::bgcode),
+        ("threemf", conformal_fuzz_targets::threemf),
         ("gcode", conformal_fuzz_targets::gcode),
         ("stl", conformal_fuzz_targets::stl),
         ("pattern_spec", conformal_fuzz_targets::pattern_spec),

@@ -43,9 +43,13 @@ pub fn parse(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<Invoc
 /// What both the filter and `project` need to cast patterns onto a mesh.
 #[derive(Debug, Args)]
 pub struct Projection {
-    /// The mandrel's STL (binary or ASCII).
-    #[arg(long, value_name = "STL")]
+    /// The mandrel's mesh: an STL (binary or ASCII), or a 3MF project, whose build puts its
+    /// objects where they sit on the bed.
+    #[arg(long, value_name = "STL|3MF")]
     pub mesh: PathBuf,
+    /// With a 3MF mesh, only this object of its plate, by name or id [default: the whole plate].
+    #[arg(long, value_name = "NAME|ID")]
+    pub object: Option<String>,
     /// A pattern, NAME:key=value,... (e.g. hilbert:order=4,size=60; `conformal patterns` lists
     /// them). Repeat to print several in the same layers. Required, except by `inspect`.
     #[arg(long, value_name = "SPEC")]
@@ -232,6 +236,8 @@ impl FilterArgs {
             max_segment: p.max_segment,
             layers: self.layers as usize,
             offset: self.offset,
+            // Set from the mesh once it is read.
+            mesh_on_bed: false,
             head: self.head,
             max_slope_deg: self.max_slope,
             on_collision: match on_collision {

@@ -124,7 +124,7 @@ pub fn prepare(
     let file = gcode.text;
     let mut laps = Laps::start();
     let mut read_mesh_s = 0.0;
-    let mesh = read_mesh(&p.mesh).map_err(|mesh_error| {
+    let mesh = read_mesh(&p.mesh, p.object.as_deref()).map_err(|mesh_error| {
         // Told G-code first: a file that is no mandrel says so before its mesh does.
         match Mandrel::read(&file) {
             Err(source) => Error::Gcode { path: display(input), source },
@@ -132,7 +132,9 @@ pub fn prepare(
         }
     })?;
     laps.lap(&mut read_mesh_s);
-    let options = args.options(on_collision);
+    let mut options = args.options(on_collision);
+    options.mesh_on_bed = mesh.on_bed;
+    let mesh = mesh.mesh;
     let mut job = Job::new_passing(&file, &mesh, &patterns, &options, &|range| pass(&file, range))?;
     job.report_mut().timings.read_mesh_s = read_mesh_s;
     job.report_mut().timings.read_gcode_s += decode_s;

@@ -2,7 +2,7 @@
 
 use crate::Error;
 use crate::gcode::binary::BinaryGcode;
-use crate::mesh::{Mesh, read_stl};
+use crate::mesh::{Mesh, read_3mf, read_stl};
 use crate::pattern::Pattern;
 use std::io::Read;
 use std::path::Path;
@@ -80,9 +80,25 @@ pub fn read_gcode(path: Option<&Path>) -> Result<Gcode, Error> {
     Ok(Gcode { text: Bytes::Read(read.text), binary: Some((file, read.blocks)) })
 }
 
-pub fn read_mesh(path: &Path) -> Result<Mesh, Error> {
+/// The mesh, and whether it is already in the bed's coordinates (a 3MF's build placed it).
+pub struct MeshInput {
+    pub mesh: Mesh,
+    pub on_bed: bool,
+}
+
+/// An STL, or a 3MF (a zip archive), told by its first bytes; `object` picks one of a 3MF's.
+pub fn read_mesh(path: &Path, object: Option<&str>) -> Result<MeshInput, Error> {
     let bytes = map_or_read(Some(path))?;
-    read_stl(&bytes).map_err(|source| Error::Mesh { path: path.display().to_string(), source })
+    let name = || path.display().to_string();
+    if bytes.starts_with(b"PK\x03\x04") {
+        let plate = read_3mf(&bytes, object).map_err(|source| Error::ThreeMf { path: name(), source })?;
+        return Ok(MeshInput { mesh: plate.mesh, on_bed: true });
+    }
+    if let Some(object) = object {
+        return Err(Error::Usage(format!("--object {object} picks an object of a 3MF; {} is an STL", name())));
+    }
+    let mesh = read_stl(&bytes).map_err(|source| Error::Mesh { path: name(), source })?;
+    Ok(MeshInput { mesh, on_bed: false })
 }
 
 pub fn parse_patterns(specs: &[String]) -> Result<Vec<Pattern>, Error> {

@@ -18,7 +18,7 @@ pub fn run(args: &ProjectArgs) -> Result<(), Error> {
     let patterns = parse_patterns(&p.pattern)?;
     Frame::new(p.direction)?;
     let mut read_mesh_s = 0.0;
-    let mesh = read_mesh(&p.mesh)?;
+    let mesh = read_mesh(&p.mesh, p.object.as_deref())?.mesh;
     laps.lap(&mut read_mesh_s);
     let options = Options { direction: p.direction, max_segment: p.max_segment, ..Options::default() };
     let Points { runs, mut report } = Points::cast(&mesh, &patterns, &options)?;

@@ -61,6 +61,9 @@ pub struct Options {
     pub layers: usize,
     /// STL + offset = G-code coordinates; found from the outer walls when `None`.
     pub offset: Option<DVec3>,
+    /// The mesh is in the bed's coordinates already (a 3MF's build put it there): without an
+    /// `offset` it is placed where it is, checked against the walls like a given offset.
+    pub mesh_on_bed: bool,
     pub head: Head,
     /// The steepest slope the pattern may go over: what the head's cone clears when `None`.
     pub max_slope_deg: Option<f64>,
@@ -110,6 +113,7 @@ impl Default for Options {
             max_segment: 0.5,
             layers: 1,
             offset: None,
+            mesh_on_bed: false,
             head: Head::default(),
             max_slope_deg: None,
             on_collision: OnCollision::Error,

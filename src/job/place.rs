@@ -27,9 +27,15 @@ pub fn place(
         |source| Error::Placement { path: names.gcode.clone(), mesh: names.mesh.clone(), source: Box::new(source) };
     let layering = print.layering();
     let (line_width, layer_height) = (print.line_width, print.layer_height);
-    let offset = match options.offset {
+    let given = options.offset.or(options.mesh_on_bed.then_some(DVec3::ZERO));
+    let offset = match given {
         Some(offset) => {
-            report.offset_source = OffsetSource::Given;
+            report.offset_source = if options.offset.is_some() { OffsetSource::Given } else { OffsetSource::ThreeMf };
+            if report.offset_source == OffsetSource::ThreeMf {
+                // The walls' own verdict, beside the file's.
+                let placed = detect_offset(mandrel, vertical, mesh, &layering).ok();
+                report.walls_offset = placed.map(|p| p.offset.to_array());
+            }
             // A height the walls contradict is refused; otherwise the user's word stands, and a
             // poor fit is only reported.
             report.fit_z = check_z(mandrel, vertical, mesh, offset, &layering).map_err(placement_error)?;

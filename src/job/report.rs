@@ -12,6 +12,9 @@ pub enum OffsetSource {
     Detected,
     /// `Options::offset`, the user's word.
     Given,
+    /// The mesh's own place: a 3MF's build transforms.
+    #[serde(rename = "3mf")]
+    ThreeMf,
     /// No placement: `project` works in the mesh's own coordinates.
     #[default]
     None,
@@ -22,6 +25,7 @@ impl std::fmt::Display for OffsetSource {
         f.write_str(match self {
             OffsetSource::Detected => "detected",
             OffsetSource::Given => "given",
+            OffsetSource::ThreeMf => "3mf",
             OffsetSource::None => "none",
         })
     }
@@ -77,6 +81,10 @@ pub struct Report {
     pub bed: Option<crate::gcode::mandrel::Bed>,
     pub offset: [f64; 3],
     pub offset_source: OffsetSource,
+    /// Where the walls put the mesh, when the offset came from elsewhere (a 3MF): how far the
+    /// two agree.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub walls_offset: Option<[f64; 3]>,
     pub fit_residual_mm: Option<f64>,
     /// What the sloped outer walls say of the mesh's height: their best Z, how many told it, and
     /// the RMS of their own heights about it.

@@ -4,11 +4,13 @@
 pub mod frame;
 pub mod index;
 pub mod stl;
+pub mod threemf;
 mod triangle;
 
 pub use frame::Frame;
 pub use index::{Hit, Nearest, PlanarIndex, plane_box};
 pub use stl::{StlError, read_stl};
+pub use threemf::{Plate, PlateObject, ThreeMfError, read_3mf};
 pub use triangle::{Triangle, closest_weights};
 
 use glam::DVec3;

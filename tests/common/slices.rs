@@ -95,14 +95,45 @@ pub fn made(name: &str, make: impl FnOnce(&Path)) -> PathBuf {
     once(&slices_dir().join(name), make)
 }
 
-/// The Python that has Prusa's libbgcode bindings (pybgcode, from PyPI): .ci/run makes it in
-/// target/pybgcode; PYBGCODE_PYTHON names another.
-fn pybgcode() -> Command {
-    let python =
-        std::env::var_os("PYBGCODE_PYTHON").map_or_else(|| super::repo("target/pybgcode/bin/python"), PathBuf::from);
+/// The Python that has the readers the tests check against (pybgcode and trimesh, from PyPI):
+/// .ci/run makes it in target/pyenv; TOOLS_PYTHON names another.
+pub fn tools_python(script: &str) -> Command {
+    let python = std::env::var_os("TOOLS_PYTHON").map_or_else(|| super::repo("target/pyenv/bin/python"), PathBuf::from);
     let mut command = Command::new(python);
-    command.arg(super::repo("tests/fixtures/bgcode.py"));
+    command.arg(super::repo(script));
     command
+}
+
+fn pybgcode() -> Command {
+    tools_python("tests/fixtures/bgcode.py")
+}
+
+/// A 3MF's plate as trimesh reads it (build transforms applied), written as an STL.
+pub fn trimesh_stl(threemf: &Path) -> PathBuf {
+    let stem = threemf.file_stem().unwrap().to_string_lossy();
+    made(&format!("{stem}_by_trimesh.stl"), |out| {
+        run(tools_python("tests/fixtures/plate_stl.py").arg(threemf).arg(out), "trimesh");
+    })
+}
+
+/// A 3MF sliced by PrusaSlicer as its objects are placed in it, on a 235 mm bed.
+pub fn prusa_3mf(name: &str, threemf: &Path) -> PathBuf {
+    once(&slices_dir().join(format!("{name}.gcode")), |out| {
+        let mut command = Command::new("prusa-slicer");
+        command.args(["--export-gcode", "--dont-arrange", "--bed-shape", "0x0,235x0,235x235,0x235"]);
+        command.args(["--nozzle-diameter", "0.4", "--filament-diameter", "1.75", "--layer-height", "0.2"]);
+        command.arg("-o").arg(out).arg(threemf);
+        run(&mut command, "prusa-slicer");
+    })
+}
+
+/// STLs arranged by PrusaSlicer on one plate around X,Y `center`, saved as its 3MF project.
+pub fn prusa_plate(name: &str, stls: &[&Path], options: &[&str]) -> PathBuf {
+    once(&slices_dir().join(format!("{name}.3mf")), |out| {
+        let mut command = Command::new("prusa-slicer");
+        command.arg("--export-3mf").args(options).arg("-o").arg(out).args(stls);
+        run(&mut command, "prusa-slicer");
+    })
 }
 
 /// `gcode` made binary by libbgcode, its G-code blocks compressed by `compression` and encoded
