@@ -3,8 +3,8 @@
 use crate::gcode::GcodeError;
 use crate::gcode::mandrel::Bed;
 use crate::gcode::placement::PlacementError;
-use crate::mesh::{StlError, ThreeMfError};
 use crate::mesh::frame::FrameError;
+use crate::mesh::{StlError, ThreeMfError};
 use crate::pattern::PatternError;
 use crate::projection::ProjectionError;
 

@@ -31,10 +31,17 @@ fn a_prusaslicer_project_places_the_turned_part_without_detection() {
     // The plate as trimesh reads the project, given as an STL at no offset, gives the same file:
     // the build's transform was applied as another reader applies it.
     let stl = trimesh_stl(&threemf);
-    let (with_stl, _) = report(&[&PATTERN[..], &["--mesh", stl.to_str().unwrap(), "--offset", "0,0,0"]].concat(), &gcode);
+    let (with_stl, _) =
+        report(&[&PATTERN[..], &["--mesh", stl.to_str().unwrap(), "--offset", "0,0,0"]].concat(), &gcode);
     assert!(with_3mf == with_stl, "the 3MF's plate is not trimesh's");
     // The source STL, untouched, is not where the project put it: detection refuses it.
-    let out = conformal().args(PATTERN).args(["--mesh", "tests/fixtures/ridge.stl"]).arg(&gcode).current_dir(repo("")).output().unwrap();
+    let out = conformal()
+        .args(PATTERN)
+        .args(["--mesh", "tests/fixtures/ridge.stl"])
+        .arg(&gcode)
+        .current_dir(repo(""))
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(1), "the unturned ridge fitted the turned one's walls");
 }
 
@@ -45,13 +52,24 @@ fn object_picks_one_of_a_plate_of_two() {
     let gcode = prusa_3mf("dome_and_cube", &plate);
     let mesh = plate.to_str().unwrap();
     for (object, z_top) in [("dome_small.stl", 2.0), ("2", 20.0)] {
-        let (out, r) = report(&["--pattern", "spiral:radius=3", "--mesh", mesh, "--object", object, "--on-collision", "warn"], &gcode);
+        let (out, r) = report(
+            &["--pattern", "spiral:radius=3", "--mesh", mesh, "--object", object, "--on-collision", "warn"],
+            &gcode,
+        );
         assert_eq!(r["offset_source"], "3mf");
         let text = String::from_utf8(out).unwrap();
         let block = &text[text.find(";CONFORMAL").unwrap()..];
-        let zs: Vec<f64> = block.lines().filter(|l| l.starts_with("G1 ") && l.contains(" E")).filter_map(|l| l.split(' ').find_map(|w| w.strip_prefix('Z'))).map(|z| z.parse().unwrap()).collect();
+        let zs: Vec<f64> = block
+            .lines()
+            .filter(|l| l.starts_with("G1 ") && l.contains(" E"))
+            .filter_map(|l| l.split(' ').find_map(|w| w.strip_prefix('Z')))
+            .map(|z| z.parse().unwrap())
+            .collect();
         let top = zs.iter().copied().fold(f64::MIN, f64::max);
-        assert!((top - z_top).abs() < 1.0, "--object {object}: the pattern tops out at Z{top}, not on that object's top near Z{z_top}");
+        assert!(
+            (top - z_top).abs() < 1.0,
+            "--object {object}: the pattern tops out at Z{top}, not on that object's top near Z{z_top}"
+        );
     }
     let out = conformal().args(PATTERN).args(["--mesh", mesh, "--object", "sphere"]).arg(&gcode).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

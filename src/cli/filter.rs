@@ -119,6 +119,14 @@ pub fn prepare(
     let input = args.input.as_deref();
     let decoding = Instant::now();
     let gcode = read_gcode(input)?;
+    if gcode.binary.is_none() && args.output_format == Some(OutputFormat::Binary) {
+        // Made from a binary file, the output keeps that file's blocks and their compression;
+        // from text there are none to keep.
+        return Err(Error::Usage(format!(
+            "--output-format binary needs binary G-code as INPUT; {} is text",
+            display(input)
+        )));
+    }
     // A binary file's decoding is part of reading its G-code (a text file's is mapped).
     let decode_s = if gcode.binary.is_some() { decoding.elapsed().as_secs_f64() } else { 0.0 };
     let file = gcode.text;

@@ -102,6 +102,7 @@ pub fn combine(
     let mut filament_mm = 0.0;
     // Where the last path ended, exactly: the writer's own position is rounded to the file's decimals.
     let mut last_end = state.position;
+    let mut progress_marks = Vec::new();
     for (k, layer) in layers.iter().enumerate() {
         match mandrel.dialect {
             Dialect::Cura => {
@@ -117,6 +118,8 @@ pub fn combine(
                 w.line(";TYPE:Top solid infill");
             }
         }
+        // Each layer's progress line, once the block's time is known.
+        progress_marks.push((w.written(), w.seconds()));
         // Inside the first new layer, so that scripts that go layer by layer (Cura's list of
         // layers, PrusaSlicer's markers) find the block's every line in a layer.
         if k == 0 {
@@ -174,7 +177,13 @@ pub fn combine(
         w.line("G91");
     }
     let seconds = w.seconds();
-    let block = w.into_text();
+    let mut block = w.into_text();
+    let eol = String::from_utf8_lossy(&mandrel.eol).into_owned();
+    for (at, at_s) in progress_marks.into_iter().rev() {
+        if let Some(line) = super::progress::line_in_block(mandrel, at_s, seconds) {
+            block.insert_str(at, &format!("{line}{eol}"));
+        }
+    }
     let filament = (filament_mm, settings.filament_diameter);
     let mut splices = header_splices(mandrel, layers.len(), seconds, filament, layers, switch);
     splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.into_bytes() });
@@ -264,7 +273,10 @@ fn header_splices(
     layers: &[Layer],
     switch: Option<&ToolSwitch>,
 ) -> Vec<Splice> {
-    let mut splices = Vec::new();
+    let mut splices: Vec<Splice> = super::progress::rewritten(mandrel, seconds)
+        .into_iter()
+        .map(|(range, text)| Splice { range, bytes: text.into_bytes() })
+        .collect();
     if let Some(count) = &mandrel.layer_count {
         splices.push(replace(count, format!("{}", count.value as i64 + new_layers as i64)));
     }

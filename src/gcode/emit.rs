@@ -284,6 +284,11 @@ impl GcodeWriter {
         }
     }
 
+    /// How much text is written so far: a place to put a line into later.
+    pub fn written(&self) -> usize {
+        self.text.len()
+    }
+
     pub fn into_text(self) -> String {
         self.text
     }

@@ -167,6 +167,8 @@ pub struct Mandrel {
     /// Each layer's bytes, the machine as it stands at its start, and the height it ends at: for
     /// reading back only the layers that matter.
     pub layer_spans: Vec<LayerSpan>,
+    /// `M73` progress lines (PrusaSlicer's, Marlin's, Bambu's), in file order.
+    pub progress: Vec<Progress>,
     /// The extruders the file switches to and heats.
     pub tools: ToolsUsed,
 }
@@ -297,6 +299,17 @@ struct LayerEnd {
     elapsed_s: f64,
 }
 
+/// An `M73` line's figures: `P` percent done and `R` minutes left (normal mode), `Q` and `S`
+/// (PrusaSlicer's silent mode). Other words (Bambu's `L` layer) are left alone.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Progress {
+    pub line_start: usize,
+    pub percent: Option<HeaderField>,
+    pub remaining_min: Option<HeaderField>,
+    pub silent_percent: Option<HeaderField>,
+    pub silent_remaining_min: Option<HeaderField>,
+}
+
 #[derive(Default)]
 struct Reader<'f> {
     /// Lines from here on are always run in full.
@@ -340,6 +353,7 @@ struct Reader<'f> {
     external_perimeter_width: Option<f64>,
     target_machine: Option<String>,
     layer_spans: Vec<LayerSpan>,
+    progress: Vec<Progress>,
     tools: ToolsUsed,
     /// Where a run of `M107` lines began, if the last code was one: PrusaSlicer turns the fan off
     /// just before its end code, and the pattern goes before that.
@@ -396,6 +410,9 @@ impl<'f> Reader<'f> {
             let fan_off = code.first().is_some_and(|c| c.eq_ignore_ascii_case(&b'M'))
                 && code.trim_ascii().eq_ignore_ascii_case(b"M107");
             self.fan_off_at = if fan_off { self.fan_off_at.or(Some(line.start)) } else { None };
+            if code.len() > 3 && code[..3].eq_ignore_ascii_case(b"M73") && !code[3].is_ascii_digit() {
+                self.progress.push(header::progress(line));
+            }
             if !plain_move(code).is_some_and(|m| self.skim(line.start, m)) {
                 self.settle();
                 self.run(line.start, |state| state.execute(code));
@@ -510,6 +527,7 @@ impl<'f> Reader<'f> {
             external_perimeter_width: self.external_perimeter_width,
             target_machine: self.target_machine,
             layer_spans: self.layer_spans,
+            progress: self.progress,
             tools: self.tools,
         })
     }

@@ -12,6 +12,7 @@ pub mod placement;
 mod plain_move;
 mod plain_run;
 pub mod printed;
+mod progress;
 pub mod scan;
 pub mod tool_switch;
 pub mod walls;

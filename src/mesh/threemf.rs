@@ -110,11 +110,17 @@ struct Component {
 /// row vector multiplies, the last one the translation.
 fn transform(part: &str, text: Option<&str>) -> Result<DMat4, ThreeMfError> {
     let Some(text) = text else { return Ok(DMat4::IDENTITY) };
-    let m: Vec<f64> = text.split_whitespace().map(str::parse).collect::<Result<_, _>>().map_err(|_| model_error(part, format!("a transform `{text}` is not 12 numbers")))?;
+    let m: Vec<f64> = text
+        .split_whitespace()
+        .map(str::parse)
+        .collect::<Result<_, _>>()
+        .map_err(|_| model_error(part, format!("a transform `{text}` is not 12 numbers")))?;
     if m.len() != 12 || m.iter().any(|v| !v.is_finite()) {
         return Err(model_error(part, format!("a transform `{text}` is not 12 finite numbers")));
     }
-    Ok(DMat4::from_cols_array(&[m[0], m[1], m[2], 0.0, m[3], m[4], m[5], 0.0, m[6], m[7], m[8], 0.0, m[9], m[10], m[11], 1.0]))
+    Ok(DMat4::from_cols_array(&[
+        m[0], m[1], m[2], 0.0, m[3], m[4], m[5], 0.0, m[6], m[7], m[8], 0.0, m[9], m[10], m[11], 1.0,
+    ]))
 }
 
 fn unit_scale(part: &str, unit: Option<&str>) -> Result<f64, ThreeMfError> {
@@ -133,9 +139,11 @@ const PRODUCTION: &str = "http://schemas.microsoft.com/3dmanufacturing/productio
 
 /// A model part's objects, and its build items (object id, part, transform).
 fn parse_model(part: &str, bytes: &[u8]) -> Result<(Objects, Vec<Component>), ThreeMfError> {
-    let text = std::str::from_utf8(bytes).map_err(|e| ThreeMfError::Xml { part: part.to_string(), why: e.to_string() })?;
+    let text =
+        std::str::from_utf8(bytes).map_err(|e| ThreeMfError::Xml { part: part.to_string(), why: e.to_string() })?;
     let options = roxmltree::ParsingOptions { allow_dtd: false, nodes_limit: u32::MAX };
-    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| ThreeMfError::Xml { part: part.to_string(), why: e.to_string() })?;
+    let doc = roxmltree::Document::parse_with_options(text, options)
+        .map_err(|e| ThreeMfError::Xml { part: part.to_string(), why: e.to_string() })?;
     let model = doc.root_element();
     if model.tag_name().name() != "model" {
         return Err(model_error(part, format!("its root is <{}>, not <model>", model.tag_name().name())));
@@ -145,7 +153,12 @@ fn parse_model(part: &str, bytes: &[u8]) -> Result<(Objects, Vec<Component>), Th
     let mut build = Vec::new();
     let number = |node: roxmltree::Node, name: &str| -> Result<f64, ThreeMfError> {
         let value = node.attribute(name).and_then(|v| v.parse::<f64>().ok()).filter(|v| v.is_finite());
-        value.ok_or_else(|| model_error(part, format!("a <{}> at byte {} has no number {name}", node.tag_name().name(), node.range().start)))
+        value.ok_or_else(|| {
+            model_error(
+                part,
+                format!("a <{}> at byte {} has no number {name}", node.tag_name().name(), node.range().start),
+            )
+        })
     };
     for node in model.descendants().filter(|n| n.is_element()) {
         match node.tag_name().name() {
@@ -162,15 +175,28 @@ fn parse_model(part: &str, bytes: &[u8]) -> Result<(Objects, Vec<Component>), Th
                     let corner = |t: roxmltree::Node, name: &str| -> Result<DVec3, ThreeMfError> {
                         let i = t.attribute(name).and_then(|v| v.parse::<usize>().ok());
                         i.and_then(|i| vertices.get(i).copied()).ok_or_else(|| {
-                            model_error(part, format!("a triangle at byte {} names vertex {name}={:?} of {}", t.range().start, t.attribute(name), vertices.len()))
+                            model_error(
+                                part,
+                                format!(
+                                    "a triangle at byte {} names vertex {name}={:?} of {}",
+                                    t.range().start,
+                                    t.attribute(name),
+                                    vertices.len()
+                                ),
+                            )
                         })
                     };
-                    let triangles = children("triangle").map(|t| Ok([corner(t, "v1")?, corner(t, "v2")?, corner(t, "v3")?])).collect::<Result<_, ThreeMfError>>()?;
+                    let triangles = children("triangle")
+                        .map(|t| Ok([corner(t, "v1")?, corner(t, "v2")?, corner(t, "v3")?]))
+                        .collect::<Result<_, ThreeMfError>>()?;
                     objects.meshes.insert(id, triangles);
                 } else {
                     let components = children("component")
                         .map(|c| {
-                            let object = c.attribute("objectid").ok_or_else(|| model_error(part, "a <component> has no objectid"))?.to_string();
+                            let object = c
+                                .attribute("objectid")
+                                .ok_or_else(|| model_error(part, "a <component> has no objectid"))?
+                                .to_string();
                             let path = c.attribute((PRODUCTION, "path")).map(str::to_string);
                             Ok(Component { object, path, transform: transform(part, c.attribute("transform"))? })
                         })
@@ -179,7 +205,10 @@ fn parse_model(part: &str, bytes: &[u8]) -> Result<(Objects, Vec<Component>), Th
                 }
             }
             "item" => {
-                let object = node.attribute("objectid").ok_or_else(|| model_error(part, "a build <item> has no objectid"))?.to_string();
+                let object = node
+                    .attribute("objectid")
+                    .ok_or_else(|| model_error(part, "a build <item> has no objectid"))?
+                    .to_string();
                 let path = node.attribute((PRODUCTION, "path")).map(str::to_string);
                 build.push(Component { object, path, transform: transform(part, node.attribute("transform"))? });
             }
@@ -199,7 +228,10 @@ impl Parts<'_> {
     fn objects(&mut self, part: &str) -> Result<&Objects, ThreeMfError> {
         let part = part.trim_start_matches('/').to_string();
         if !self.parsed.contains_key(&part) {
-            let bytes = self.archive.read(&part)?.ok_or_else(|| ThreeMfError::Part { part: part.clone(), why: "a component names it, and it is not in the archive".into() })?;
+            let bytes = self.archive.read(&part)?.ok_or_else(|| ThreeMfError::Part {
+                part: part.clone(),
+                why: "a component names it, and it is not in the archive".into(),
+            })?;
             let (objects, _) = parse_model(&part, &bytes)?;
             self.parsed.insert(part.clone(), objects);
         }
@@ -207,7 +239,14 @@ impl Parts<'_> {
     }
 
     /// `object` of `part`, its triangles put through `to_bed`, into `out`.
-    fn gather(&mut self, part: &str, object: &str, to_bed: DMat4, depth: usize, out: &mut Vec<Triangle>) -> Result<(), ThreeMfError> {
+    fn gather(
+        &mut self,
+        part: &str,
+        object: &str,
+        to_bed: DMat4,
+        depth: usize,
+        out: &mut Vec<Triangle>,
+    ) -> Result<(), ThreeMfError> {
         if depth > MAX_DEPTH {
             return Err(model_error(part, format!("its components nest more than {MAX_DEPTH} deep (a loop?)")));
         }
@@ -220,8 +259,10 @@ impl Parts<'_> {
         let Some(components) = objects.components.get(object) else {
             return Err(model_error(part, format!("no object has id {object}")));
         };
-        let components: Vec<(String, String, DMat4)> =
-            components.iter().map(|c| (c.path.clone().unwrap_or_else(|| part.to_string()), c.object.clone(), c.transform)).collect();
+        let components: Vec<(String, String, DMat4)> = components
+            .iter()
+            .map(|c| (c.path.clone().unwrap_or_else(|| part.to_string()), c.object.clone(), c.transform))
+            .collect();
         for (path, id, transform) in components {
             self.gather(&path, &id, to_bed * transform, depth + 1, out)?;
         }
@@ -234,7 +275,8 @@ fn model_part(archive: &mut Archive) -> Result<String, ThreeMfError> {
     const USUAL: &str = "3D/3dmodel.model";
     let Some(rels) = archive.read("_rels/.rels")? else { return Ok(USUAL.into()) };
     let text = String::from_utf8_lossy(&rels);
-    let doc = roxmltree::Document::parse(&text).map_err(|e| ThreeMfError::Xml { part: "_rels/.rels".into(), why: e.to_string() })?;
+    let doc = roxmltree::Document::parse(&text)
+        .map_err(|e| ThreeMfError::Xml { part: "_rels/.rels".into(), why: e.to_string() })?;
     let target = doc
         .descendants()
         .filter(|n| n.tag_name().name() == "Relationship")
@@ -281,13 +323,25 @@ pub fn read_3mf(bytes: &[u8], wanted: Option<&str>) -> Result<Plate, ThreeMfErro
     }
     let mut names = prusa_names(&mut archive);
     names.extend(objects.names.iter().map(|(k, v)| (k.clone(), v.clone())));
-    let plate: Vec<PlateObject> = build.iter().map(|item| PlateObject { id: item.object.clone(), name: names.get(&item.object).cloned() }).collect();
+    let plate: Vec<PlateObject> = build
+        .iter()
+        .map(|item| PlateObject { id: item.object.clone(), name: names.get(&item.object).cloned() })
+        .collect();
     let chosen: Vec<&Component> = match wanted {
         None => build.iter().collect(),
-        Some(w) => build.iter().zip(&plate).filter(|(_, o)| o.id == w || o.name.as_deref() == Some(w)).map(|(item, _)| item).collect(),
+        Some(w) => build
+            .iter()
+            .zip(&plate)
+            .filter(|(_, o)| o.id == w || o.name.as_deref() == Some(w))
+            .map(|(item, _)| item)
+            .collect(),
     };
     if chosen.is_empty() {
-        let found = plate.iter().map(|o| format!("{} ({})", o.id, o.name.as_deref().unwrap_or("no name"))).collect::<Vec<_>>().join(", ");
+        let found = plate
+            .iter()
+            .map(|o| format!("{} ({})", o.id, o.name.as_deref().unwrap_or("no name")))
+            .collect::<Vec<_>>()
+            .join(", ");
         return Err(ThreeMfError::NoSuchObject { wanted: wanted.unwrap_or_default().to_string(), found });
     }
     let mut parts = Parts { archive, parsed: HashMap::from([(main.clone(), objects)]) };

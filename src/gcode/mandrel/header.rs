@@ -98,3 +98,37 @@ impl Reader<'_> {
         }
     }
 }
+
+/// An `M73` line's `P`, `R`, `Q` and `S` words.
+pub(super) fn progress(line: &Line) -> super::Progress {
+    let code = line.code();
+    let mut found = super::Progress {
+        line_start: line.start,
+        percent: None,
+        remaining_min: None,
+        silent_percent: None,
+        silent_remaining_min: None,
+    };
+    let mut at = 3;
+    while at < code.len() {
+        if code[at].is_ascii_whitespace() {
+            at += 1;
+            continue;
+        }
+        let letter = code[at].to_ascii_uppercase();
+        let end = code[at + 1..].iter().position(|b| b.is_ascii_whitespace()).map_or(code.len(), |e| at + 1 + e);
+        let slot = match letter {
+            b'P' => &mut found.percent,
+            b'R' => &mut found.remaining_min,
+            b'Q' => &mut found.silent_percent,
+            b'S' => &mut found.silent_remaining_min,
+            _ => {
+                at = end + 1;
+                continue;
+            }
+        };
+        *slot = field(line, &code[at + 1..end]);
+        at = end + 1;
+    }
+    found
+}

@@ -233,6 +233,7 @@ impl<'f> Reader<'f> {
         self.outer_walls.append(walls);
         self.tools.append(std::mem::take(&mut later.tools));
         self.time.append(&mut later.time);
+        self.progress.append(&mut later.progress);
         self.settings_text.push_str(&later.settings_text);
         self.prusa_stats.times.append(&mut later.prusa_stats.times);
         self.prusa_settings.extend(later.prusa_settings.drain());
