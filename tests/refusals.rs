@@ -80,7 +80,7 @@ fn gcode_that_is_not_a_sliced_print() {
     refused(&args, Some(&noise), &["<stdin>", "no layers"]);
     let layerless = b";FLAVOR:Marlin\nG28\nG1 X10 Y10 Z0.2 E1\nM104 S0\n";
     refused(&args, Some(layerless), &["<stdin>", "no layers"]);
-    refused(&args, Some(b"GCDE\x01\x00\x00\x00"), &["binary G-code"]);
+    refused(&args, Some(b"GCDE\x01\x00\x00\x00"), &["<stdin>", "binary G-code", "cut short"]);
     refused(&args, Some(b""), &["<stdin>", "empty"]);
 }
 

@@ -28,7 +28,7 @@ pub enum BinaryError {
     Version(u32),
     #[error("its header names checksum type {0}; binary G-code has 0 (none) and 1 (CRC32)")]
     ChecksumType(u16),
-    #[error("it is cut short: {what} at byte {at} runs past the end of the file")]
+    #[error("it is binary G-code, cut short: {what} at byte {at} runs past the end of the file")]
     Truncated { at: usize, what: String },
     #[error("the block at byte {at} has type {code}, which binary G-code does not have")]
     BlockType { at: usize, code: u16 },
