@@ -112,10 +112,17 @@ pub fn combine(
             Dialect::PrusaSlicer => {
                 // `;Z:` is a planar layer's height; a conformal layer's top is its highest point.
                 let top = layer.paths.iter().flatten().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
-                w.line(";LAYER_CHANGE");
-                w.line(&format!(";Z:{top:.3}"));
-                w.line(&format!(";HEIGHT:{}", settings.layer_height));
-                w.line(";TYPE:Top solid infill");
+                if mandrel.bambu_markers {
+                    w.line("; CHANGE_LAYER");
+                    w.line(&format!("; Z_HEIGHT: {top:.3}"));
+                    w.line(&format!("; LAYER_HEIGHT: {}", settings.layer_height));
+                    w.line("; FEATURE: Top surface");
+                } else {
+                    w.line(";LAYER_CHANGE");
+                    w.line(&format!(";Z:{top:.3}"));
+                    w.line(&format!(";HEIGHT:{}", settings.layer_height));
+                    w.line(";TYPE:Top solid infill");
+                }
             }
         }
         // Each layer's progress line, once the block's time is known.
@@ -304,6 +311,9 @@ fn header_splices(
     }
     for list in &stats.filament_cm3 {
         splices.extend(list_splice(list, rank, listed, filament_mm * area / 1000.0, 2));
+    }
+    for list in &stats.volume_mm3 {
+        splices.extend(list_splice(list, rank, listed, filament_mm * area, 2));
     }
     for time in &stats.times {
         splices.push(replace(time, dhms(time.value + seconds)));

@@ -116,6 +116,8 @@ pub struct PrusaStats {
     pub filament_mm: Vec<Vec<HeaderField>>,
     /// `; filament used [cm3] =`
     pub filament_cm3: Vec<Vec<HeaderField>>,
+    /// Bambu Studio's `; total filament volume [cm^3] :`, in mm³.
+    pub volume_mm3: Vec<Vec<HeaderField>>,
     /// `; estimated printing time (normal mode) =` and `(silent mode)`, as `1h 2m 3s`, in seconds.
     pub times: Vec<HeaderField>,
 }
@@ -169,6 +171,8 @@ pub struct Mandrel {
     pub layer_spans: Vec<LayerSpan>,
     /// `M73` progress lines (PrusaSlicer's, Marlin's, Bambu's), in file order.
     pub progress: Vec<Progress>,
+    /// Bambu Studio marks layers and features its own way, and new layers are marked so too.
+    pub bambu_markers: bool,
     /// The extruders the file switches to and heats.
     pub tools: ToolsUsed,
 }
@@ -347,6 +351,8 @@ struct Reader<'f> {
     /// reached, to which each raises its own (see [`OuterWalls::level`]).
     shared_level: Option<Arc<AtomicU8>>,
     prusa: bool,
+    /// The layers are marked Bambu Studio's way.
+    bambu: bool,
     in_prusa_config: bool,
     prusa_settings: HashMap<String, String>,
     prusa_stats: PrusaStats,
@@ -528,6 +534,7 @@ impl<'f> Reader<'f> {
             target_machine: self.target_machine,
             layer_spans: self.layer_spans,
             progress: self.progress,
+            bambu_markers: self.bambu,
             tools: self.tools,
         })
     }

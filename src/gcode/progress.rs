@@ -24,7 +24,7 @@ fn total_s(mandrel: &Mandrel, mode: usize) -> Option<f64> {
 }
 
 /// How the pattern's `block_s` seconds change the progress lines before the insertion: the
-/// time done stays, so each percentage shrinks by total / (total + block); the minutes left
+/// time done stays, so each percentage shrinks by total / (total + block), to the nearest; the minutes left
 /// grow by the block's. Each is (range, new text).
 pub fn rewritten(mandrel: &Mandrel, block_s: f64) -> Vec<(std::ops::Range<usize>, String)> {
     let mut changes = Vec::new();
@@ -33,7 +33,7 @@ pub fn rewritten(mandrel: &Mandrel, block_s: f64) -> Vec<(std::ops::Range<usize>
         for line in mandrel.progress.iter().filter(|p| p.line_start < mandrel.insertion) {
             let (percent, remaining) = fields(line);
             if let Some(p) = percent {
-                let scaled = (p.value * total / (total + block_s)).floor();
+                let scaled = (p.value * total / (total + block_s)).round();
                 changes.push((p.value_range.clone(), format!("{}", scaled.clamp(0.0, 100.0) as i64)));
             }
             if let Some(r) = remaining {

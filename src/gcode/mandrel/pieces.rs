@@ -217,6 +217,7 @@ impl<'f> Reader<'f> {
     fn holds_only_what_joins(&self) -> bool {
         self.prusa_stats.filament_mm.is_empty()
             && self.prusa_stats.filament_cm3.is_empty()
+            && self.prusa_stats.volume_mm3.is_empty()
             && self.external_perimeter_width.is_none()
     }
 
