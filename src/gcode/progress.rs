@@ -56,7 +56,7 @@ pub fn line_in_block(mandrel: &Mandrel, at_s: f64, block_s: f64) -> Option<Strin
         let before = mandrel.progress.iter().filter(|l| l.line_start < mandrel.insertion);
         let Some(last) = before.filter_map(|l| fields(l).0).next_back() else { continue };
         let done_s = last.value / 100.0 * total + at_s;
-        let percent = (100.0 * done_s / (total + block_s)).floor().clamp(0.0, 100.0);
+        let percent = (100.0 * done_s / (total + block_s)).round().clamp(0.0, 100.0);
         line += &format!(" {p}{} {r}{}", percent as i64, ((total + block_s - done_s).max(0.0) / 60.0).round() as i64);
     }
     (line.len() > 3).then_some(line)
