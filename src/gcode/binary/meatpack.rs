@@ -141,7 +141,26 @@ pub fn unpack(packed: &[u8], out: &mut Vec<u8>) {
     let mut u = Unpacker { out: buffer, len: 0, unpacking: false, no_spaces: false, full_due: 0, held: 0 };
     let mut command_active = false;
     let mut signal_seen = false;
-    for &byte in packed {
+    let mut i = 0;
+    while i < packed.len() {
+        // The common case first: two packed characters a byte, nothing pending.
+        if u.unpacking && u.full_due == 0 && !signal_seen && !command_active {
+            let table = &UNPACKED[usize::from(u.no_spaces)];
+            while let Some(&byte) = packed.get(i) {
+                let entry = table[byte as usize];
+                if entry.count != 2 {
+                    break;
+                }
+                u.out[u.len..u.len + 2].copy_from_slice(&entry.chars);
+                u.len += 2;
+                i += 1;
+            }
+            if i == packed.len() {
+                break;
+            }
+        }
+        let byte = packed[i];
+        i += 1;
         if byte == SIGNAL {
             if signal_seen {
                 command_active = true;
