@@ -50,3 +50,89 @@ fn a_bambu_studio_slice_is_placed_and_extended_in_its_own_markers() {
         "{removed:?}"
     );
 }
+
+/// PrusaSlicer's slice of a plate of two objects, labelled, made ready for Klipper's
+/// `exclude_object` by Moonraker's own preprocessor (preprocess_cancellation, from PyPI), as
+/// Klipper users' files are.
+fn klipper_plate() -> (std::path::PathBuf, std::path::PathBuf) {
+    let stls = [repo("tests/fixtures/dome_small.stl"), repo("tests/fixtures/cube20.stl")];
+    let plate =
+        common::slices::prusa_plate("dome_and_cube", &[&stls[0], &stls[1]], &["--merge", "--center", "117,117"]);
+    let gcode = common::slices::made("dome_and_cube_klipper.gcode", |out| {
+        let status = std::process::Command::new("prusa-slicer")
+            .args([
+                "--export-gcode",
+                "--dont-arrange",
+                "--gcode-label-objects",
+                "--bed-shape",
+                "0x0,235x0,235x235,0x235",
+            ])
+            .args(["--nozzle-diameter", "0.4", "--filament-diameter", "1.75", "--layer-height", "0.2", "-o"])
+            .arg(out)
+            .arg(&plate)
+            .output()
+            .unwrap();
+        assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+        let script = "import sys, preprocess_cancellation as p; p.process_file_for_cancellation(sys.argv[1])";
+        let ran = common::slices::tools_python_code(script).arg(out).output().unwrap();
+        assert!(ran.status.success(), "preprocess_cancellation: {}", String::from_utf8_lossy(&ran.stderr));
+    });
+    (plate, gcode)
+}
+
+/// For each extruding line that starts with `needle`, the object open around it (`""` for none);
+/// every START closed by its own END before another opens.
+fn objects_around(gcode: &str, needle: &str) -> Vec<String> {
+    let mut open: Option<String> = None;
+    let mut found = Vec::new();
+    for line in gcode.lines() {
+        if let Some(name) = line.strip_prefix("EXCLUDE_OBJECT_START NAME=") {
+            assert!(open.is_none(), "an object opened inside {open:?}");
+            open = Some(name.to_string());
+        } else if let Some(name) = line.strip_prefix("EXCLUDE_OBJECT_END NAME=") {
+            assert_eq!(open.take().as_deref(), Some(name), "an END for an object not open");
+        } else if line.starts_with(needle) && line.contains(" E") {
+            found.push(open.clone().unwrap_or_default());
+        }
+    }
+    found
+}
+
+#[test]
+fn on_klipper_the_pattern_belongs_to_the_object_it_drapes_or_to_its_own() {
+    let (plate, gcode) = klipper_plate();
+    let input = std::fs::read_to_string(&gcode).unwrap();
+    let defines =
+        |g: &str| g.lines().filter(|l| l.starts_with("EXCLUDE_OBJECT_DEFINE")).map(str::to_string).collect::<Vec<_>>();
+    assert_eq!(defines(&input).len(), 2, "the preprocessor defined both objects");
+    let cube = defines(&input).into_iter().find(|d| d.contains("cube20")).unwrap();
+    let cube_name = cube.split_whitespace().find_map(|w| w.strip_prefix("NAME=")).unwrap().to_string();
+    let mesh = plate.to_str().unwrap();
+    // On the cube's top: the block is the cube's, between its START and END lines.
+    let on_cube = run_filter(
+        &["--mesh", mesh, "--object", "cube20.stl", "--pattern", "spiral:radius=4", "--on-collision", "warn"],
+        gcode.to_str().unwrap(),
+    );
+    let block_of = |g: &str| {
+        let start = g.find(";CONFORMAL").unwrap();
+        g[start..start + g[start..].find(";TYPE:Custom").unwrap()].to_string()
+    };
+    let block = block_of(&on_cube);
+    let owners = objects_around(&block, "G1 X");
+    assert!(!owners.is_empty() && owners.iter().all(|o| *o == cube_name), "{owners:?}");
+    assert_eq!(defines(&on_cube), defines(&input), "no object of its own");
+    // Over both: an object of its own, defined with the others, its box around the pattern.
+    let over_both =
+        run_filter(&["--mesh", mesh, "--pattern", "zigzag:size=30", "--on-collision", "warn"], gcode.to_str().unwrap());
+    let added: Vec<_> = defines(&over_both).into_iter().filter(|d| !defines(&input).contains(d)).collect();
+    assert_eq!(added.len(), 1, "{added:?}");
+    assert!(added[0].starts_with("EXCLUDE_OBJECT_DEFINE NAME=conformal_pattern "), "{added:?}");
+    let last_define = over_both.find(&defines(&input)[1]).unwrap();
+    assert!(over_both.find(&added[0]).unwrap() > last_define, "defined after the file's own");
+    let owners = objects_around(&block_of(&over_both), "G1 X");
+    assert!(!owners.is_empty() && owners.iter().all(|o| o == "conformal_pattern"), "{owners:?}");
+    // The mandrel's own object lines are all still there, in order, and none is left open.
+    objects_around(&over_both, "G1 X");
+    let starts = |g: &str| g.lines().filter(|l| l.starts_with("EXCLUDE_OBJECT_")).count();
+    assert_eq!(starts(&over_both), starts(&input) + 1 + 2, "one define, one START and END for the one layer");
+}

@@ -103,6 +103,7 @@ pub fn combine(
     // Where the last path ended, exactly: the writer's own position is rounded to the file's decimals.
     let mut last_end = state.position;
     let mut progress_marks = Vec::new();
+    let object = klipper_object(mandrel, layers, shift);
     for (k, layer) in layers.iter().enumerate() {
         match mandrel.dialect {
             Dialect::Cura => {
@@ -138,6 +139,12 @@ pub fn combine(
                 w.switch_step(step, settings.travel_z, travel_feed);
             }
         }
+        if let Some(current) = mandrel.print_stats_current {
+            w.line(&format!("SET_PRINT_STATS_INFO CURRENT_LAYER={}", current + 1 + k as i64));
+        }
+        if let Some((name, _)) = &object {
+            w.line(&format!("EXCLUDE_OBJECT_START NAME={name}"));
+        }
         for (p, path) in layer.paths.iter().enumerate() {
             let start = path[0] + shift;
             let here = w.position();
@@ -162,6 +169,9 @@ pub fn combine(
                 filament_mm += length * area / filament_area;
                 extrusions += 1;
             }
+        }
+        if let Some((name, _)) = &object {
+            w.line(&format!("EXCLUDE_OBJECT_END NAME={name}"));
         }
         if mandrel.dialect == Dialect::Cura {
             w.line(&format!(";TIME_ELAPSED:{:.6}", mandrel.elapsed_s + w.seconds()));
@@ -194,12 +204,33 @@ pub fn combine(
     let filament = (filament_mm, settings.filament_diameter);
     let mut splices = header_splices(mandrel, layers.len(), seconds, filament, layers, switch);
     splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.into_bytes() });
+    if let (Some((_, Some(define))), Some(at)) = (&object, mandrel.klipper_defines_end) {
+        let eol = String::from_utf8_lossy(&mandrel.eol);
+        splices.push(Splice { range: at..at, bytes: format!("{eol}{define}").into_bytes() });
+    }
     if let Some((at, line)) = switch.and_then(|s| s.preheat.as_ref()) {
         let eol = String::from_utf8_lossy(&mandrel.eol);
         splices.push(Splice { range: *at..*at, bytes: format!("{line}{eol}").into_bytes() });
     }
     splices.sort_by_key(|s| s.range.start);
     Combined { splices, layers: layers.len(), extrusions, seconds, filament_mm }
+}
+
+/// The Klipper object the block belongs to, where the file defines objects: the one whose
+/// outline holds every point of the pattern, or one of its own, with the line that defines it.
+fn klipper_object(mandrel: &Mandrel, layers: &[Layer], shift: DVec3) -> Option<(String, Option<String>)> {
+    use super::klipper;
+    if mandrel.klipper_objects.is_empty() {
+        return None;
+    }
+    let points: Vec<glam::DVec2> =
+        layers.iter().flat_map(|l| l.paths.iter().flatten()).map(|p| (*p + shift).truncate()).collect();
+    if let Some(object) = klipper::draped(&mandrel.klipper_objects, &points) {
+        return Some((object.name.clone(), None));
+    }
+    let name = klipper::own_name(&mandrel.klipper_objects);
+    let define = klipper::define_line(&name, &points);
+    Some((name, Some(define)))
 }
 
 /// PrusaSlicer's way of writing a duration: `1d 2h 3m 4s`, leading zero units left out.
@@ -284,6 +315,9 @@ fn header_splices(
         .into_iter()
         .map(|(range, text)| Splice { range, bytes: text.into_bytes() })
         .collect();
+    if let Some(total) = &mandrel.print_stats_total {
+        splices.push(replace(total, format!("{}", total.value as i64 + new_layers as i64)));
+    }
     if let Some(count) = &mandrel.layer_count {
         splices.push(replace(count, format!("{}", count.value as i64 + new_layers as i64)));
     }
@@ -375,5 +409,38 @@ mod tests {
         assert!((combined.filament_mm * area - 1.6).abs() < 1e-9);
         assert_eq!(volume(0), 1000.0);
         assert!((volume(1) - 51.6).abs() < 0.006, "{}", volume(1));
+    }
+
+    /// A Klipper start code's `SET_PRINT_STATS_INFO`, as OrcaSlicer's profiles for Klipper
+    /// printers write it: the total grows and each new layer says its number.
+    #[test]
+    fn klippers_layer_count_follows_the_new_layers() {
+        let file = b";LAYER_CHANGE\n;Z:0.2\nSET_PRINT_STATS_INFO TOTAL_LAYER=1\nSET_PRINT_STATS_INFO CURRENT_LAYER=1\n\
+            ;TYPE:External perimeter\nG1 X10 Y10 Z0.2 F1500\nG1 X20 Y10 E1\n;TYPE:Custom\nM104 S0\n";
+        let mandrel = Mandrel::read(file).unwrap();
+        let layer =
+            Layer { paths: vec![vec![DVec3::new(10.0, 10.0, 1.0), DVec3::new(20.0, 10.0, 1.0)]], bead_heights: None };
+        let settings = PrintSettings {
+            layer_height: 0.2,
+            line_width: 0.4,
+            filament_diameter: 1.75,
+            speed_mm_s: 25.0,
+            travel_z: 5.0,
+            max_flow_mm3_s: 12.0,
+        };
+        let combined = combine(&mandrel, &[layer.clone(), layer], &settings, "test", None);
+        let mut out = Vec::new();
+        combined.write_to(file, &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let stats: Vec<&str> = text.lines().filter(|l| l.starts_with("SET_PRINT_STATS_INFO")).collect();
+        assert_eq!(
+            stats,
+            [
+                "SET_PRINT_STATS_INFO TOTAL_LAYER=3",
+                "SET_PRINT_STATS_INFO CURRENT_LAYER=1",
+                "SET_PRINT_STATS_INFO CURRENT_LAYER=2",
+                "SET_PRINT_STATS_INFO CURRENT_LAYER=3"
+            ]
+        );
     }
 }

@@ -173,6 +173,12 @@ pub struct Mandrel {
     pub progress: Vec<Progress>,
     /// Bambu Studio marks layers and features its own way, and new layers are marked so too.
     pub bambu_markers: bool,
+    /// Klipper's `EXCLUDE_OBJECT_DEFINE` lines, and where the last one ends.
+    pub klipper_objects: Vec<super::klipper::KlipperObject>,
+    pub klipper_defines_end: Option<usize>,
+    /// `SET_PRINT_STATS_INFO TOTAL_LAYER=`, and the last `CURRENT_LAYER=` before the new layers.
+    pub print_stats_total: Option<HeaderField>,
+    pub print_stats_current: Option<i64>,
     /// The extruders the file switches to and heats.
     pub tools: ToolsUsed,
 }
@@ -360,6 +366,10 @@ struct Reader<'f> {
     target_machine: Option<String>,
     layer_spans: Vec<LayerSpan>,
     progress: Vec<Progress>,
+    klipper_objects: Vec<super::klipper::KlipperObject>,
+    klipper_defines_end: Option<usize>,
+    print_stats_total: Option<HeaderField>,
+    print_stats_current: Option<i64>,
     tools: ToolsUsed,
     /// Where a run of `M107` lines began, if the last code was one: PrusaSlicer turns the fan off
     /// just before its end code, and the pattern goes before that.
@@ -418,6 +428,11 @@ impl<'f> Reader<'f> {
             self.fan_off_at = if fan_off { self.fan_off_at.or(Some(line.start)) } else { None };
             if code.len() > 3 && code[..3].eq_ignore_ascii_case(b"M73") && !code[3].is_ascii_digit() {
                 self.progress.push(header::progress(line));
+            } else if code.starts_with(b"EXCLUDE_OBJECT_DEFINE") {
+                self.klipper_objects.extend(super::klipper::parse_define(code));
+                self.klipper_defines_end = Some(line.end);
+            } else if code.starts_with(b"SET_PRINT_STATS_INFO") {
+                header::print_stats(self, line);
             }
             if !plain_move(code).is_some_and(|m| self.skim(line.start, m)) {
                 self.settle();
@@ -535,6 +550,10 @@ impl<'f> Reader<'f> {
             layer_spans: self.layer_spans,
             progress: self.progress,
             bambu_markers: self.bambu,
+            klipper_objects: self.klipper_objects,
+            klipper_defines_end: self.klipper_defines_end,
+            print_stats_total: self.print_stats_total,
+            print_stats_current: self.print_stats_current,
             tools: self.tools,
         })
     }

@@ -6,6 +6,7 @@ pub mod binary;
 mod cura_settings;
 pub mod emit;
 pub mod extruders;
+pub mod klipper;
 pub mod machine;
 pub mod mandrel;
 pub mod placement;

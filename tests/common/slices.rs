@@ -104,6 +104,14 @@ pub fn tools_python(script: &str) -> Command {
     command
 }
 
+/// That Python running `code`.
+pub fn tools_python_code(code: &str) -> Command {
+    let python = std::env::var_os("TOOLS_PYTHON").map_or_else(|| super::repo("target/pyenv/bin/python"), PathBuf::from);
+    let mut command = Command::new(python);
+    command.args(["-c", code]);
+    command
+}
+
 fn pybgcode() -> Command {
     tools_python("tests/fixtures/bgcode.py")
 }

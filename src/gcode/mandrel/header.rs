@@ -132,3 +132,15 @@ pub(super) fn progress(line: &Line) -> super::Progress {
     }
     found
 }
+
+/// `SET_PRINT_STATS_INFO TOTAL_LAYER=n` and `CURRENT_LAYER=k`.
+pub(super) fn print_stats(reader: &mut Reader, line: &Line) {
+    let code = line.code();
+    for word in code.split(|b| b.is_ascii_whitespace()) {
+        if let Some(total) = word.strip_prefix(b"TOTAL_LAYER=") {
+            reader.print_stats_total = field(line, total);
+        } else if let Some(current) = word.strip_prefix(b"CURRENT_LAYER=") {
+            reader.print_stats_current = std::str::from_utf8(current).ok().and_then(|c| c.parse().ok());
+        }
+    }
+}

@@ -235,6 +235,10 @@ impl<'f> Reader<'f> {
         self.tools.append(std::mem::take(&mut later.tools));
         self.time.append(&mut later.time);
         self.progress.append(&mut later.progress);
+        self.klipper_objects.append(&mut later.klipper_objects);
+        self.klipper_defines_end = later.klipper_defines_end.or(self.klipper_defines_end);
+        self.print_stats_total = later.print_stats_total.take().or(self.print_stats_total.take());
+        self.print_stats_current = later.print_stats_current.or(self.print_stats_current);
         self.settings_text.push_str(&later.settings_text);
         self.prusa_stats.times.append(&mut later.prusa_stats.times);
         self.prusa_settings.extend(later.prusa_settings.drain());
