@@ -114,3 +114,28 @@ fn damaged_projects_are_refused_by_name() {
         assert!(err.contains("part.3mf") && err.contains(message), "{what}: {err}");
     }
 }
+
+#[test]
+fn a_project_written_by_curas_own_3mf_writer_places_the_part() {
+    // The ridge moved 20 mm right and 10 mm forward and turned 30° on an Ender-3's plate, saved
+    // by Cura 4.13's 3MF writer (run headless in Cura's own code: tests/fixtures/cura_3mf.py).
+    let threemf = common::slices::made("ridge_cura.3mf", |out| {
+        let ran = std::process::Command::new("/usr/bin/python3")
+            .arg(repo("tests/fixtures/cura_3mf.py"))
+            .arg(repo("tests/fixtures/ridge.stl"))
+            .arg(out)
+            .args(["20", "-10", "30"])
+            .output()
+            .unwrap();
+        assert!(ran.status.success(), "{}", String::from_utf8_lossy(&ran.stderr));
+    });
+    // Sliced by CuraEngine where Cura put it: the plate as trimesh reads the project, in the
+    // bed-centred coordinates Cura's front end hands the engine.
+    let plate = trimesh_stl(&threemf);
+    let gcode = common::slices::cura("ridge_cura_3mf", &plate, &["mesh_position_x=-117.5", "mesh_position_y=-117.5"]);
+    let (_, r) = report(&[&PATTERN[..], &["--mesh", threemf.to_str().unwrap()]].concat(), &gcode);
+    assert_eq!(r["offset_source"], "3mf", "{r}");
+    let walls: Vec<f64> = r["walls_offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(walls[0].hypot(walls[1]) < 0.05 && walls[2].abs() < 0.05, "walls say {walls:?}");
+    assert_eq!(r["fit_misfit"], 0, "{r}");
+}
