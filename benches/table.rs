@@ -256,6 +256,7 @@ fn main() {
             &format!("≤ {bound:.0} MB"),
         );
     }
+    binary_gcode_in_place(dir.path(), binary);
     dome_under_a_big_pattern(dir.path(), binary);
     if let Some(stl) = big_stl {
         let mut args: Vec<std::ffi::OsString> = vec![binary.into()];
@@ -279,6 +280,55 @@ fn main() {
 /// 100 mm Hilbert curve whose points near the steep rim mostly collide and are left out. The
 /// head checks of those points and the printed top of every layer are what a user waits for
 /// here. Left out when CuraEngine or Cura's machine definitions are not installed.
+/// `--in-place` on a 100 MB PrusaSlicer print as binary G-code (made by libbgcode with
+/// PrusaSlicer's own compression, heatshrink 12,4 and MeatPack) against the same print as text,
+/// in turn, seven times each: the cost of decoding and re-encoding. Needs target/pyenv (.ci/run).
+fn binary_gcode_in_place(dir: &Path, binary: &str) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let python = root.join("target/pyenv/bin/python");
+    if !python.exists() {
+        eprintln!("(target/pyenv is missing: the table leaves out binary G-code; .ci/run makes it)");
+        return;
+    }
+    let text = big_prusa_gcode(100_000_000);
+    let (text_path, bgcode_path) = (dir.join("big_prusa.gcode"), dir.join("big_prusa.bgcode"));
+    std::fs::write(&text_path, &text).unwrap();
+    let made = Command::new(&python)
+        .arg(root.join("tests/fixtures/bgcode.py"))
+        .args(["binary".as_ref(), text_path.as_os_str(), bgcode_path.as_os_str()])
+        .status()
+        .unwrap();
+    assert!(made.success(), "libbgcode could not make the binary file");
+    let mb = text.len() as f64 / 1e6;
+    let binary_mb = std::fs::metadata(&bgcode_path).unwrap().len() as f64 / 1e6;
+    let mesh = root.join("examples/saddle.stl");
+    let in_place = |source: &Path| {
+        let target = dir.join("in_place").with_extension(source.extension().unwrap());
+        std::fs::copy(source, &target).unwrap();
+        let args = ["--mesh", mesh.to_str().unwrap(), "--pattern", "hilbert:order=4,size=20", "--in-place"];
+        secs(|| assert!(Command::new(binary).args(args).arg(&target).status().unwrap().success()))
+    };
+    let (mut texts, mut binaries, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..7 {
+        let (t, b) = (in_place(&text_path), in_place(&bgcode_path));
+        texts.push(t);
+        binaries.push(b);
+        ratios.push(b / t);
+    }
+    let (t, b, ratio) = (median(&mut texts), median(&mut binaries), median(&mut ratios));
+    row(
+        &format!(
+            "`--in-place`, the {mb:.0} MB PrusaSlicer print as binary G-code ({binary_mb:.0} MB, heatshrink 12,4 + MeatPack)"
+        ),
+        format!("{b:.3} s"),
+        format!(
+            "the same print as text: {t:.3} s; ratio {ratio:.2} (the median of seven runs of each in turn, {:.2}–{:.2})",
+            ratios[0], ratios[6]
+        ),
+        "≤ 3 × text",
+    );
+}
+
 fn dome_under_a_big_pattern(dir: &Path, binary: &str) {
     let defs = Path::new("/usr/share/cura/resources/definitions");
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

@@ -138,6 +138,18 @@ pub fn big_gcode(bytes: usize) -> Vec<u8> {
     out.into_bytes()
 }
 
+/// A PrusaSlicer G-code of at least `bytes`, made from tests/fixtures/saddle_prusa.gcode by
+/// repeating its layers, so it still reads as one print of the saddle.
+pub fn big_prusa_gcode(bytes: usize) -> Vec<u8> {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/saddle_prusa.gcode")).unwrap();
+    let first = text.find("\n;LAYER_CHANGE\n").unwrap() + 1;
+    let end = text.rfind(";TYPE:Custom").unwrap();
+    let (head, layers, tail) = (&text[..first], &text[first..end], &text[end..]);
+    let copies = bytes.div_ceil(layers.len()).max(1);
+    [head, &layers.repeat(copies), tail].concat().into_bytes()
+}
+
 /// A command's peak resident memory in MB, from GNU time; its stderr if it failed.
 pub fn peak_mb(args: &[&std::ffi::OsStr]) -> Result<f64, String> {
     let out = std::process::Command::new("/usr/bin/time")

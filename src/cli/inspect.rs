@@ -27,8 +27,9 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     say(
         "G-code",
         format!(
-            "{}: {:?} conventions, flavor {}, {} extrusion{}, {} layers{}",
+            "{}{}: {:?} conventions, flavor {}, {} extrusion{}, {} layers{}",
             display(args.input.as_deref()),
+            if prepared.binary.is_some() { " (binary G-code)" } else { "" },
             m.dialect,
             if m.flavor.is_empty() { "unstated" } else { &m.flavor },
             mandrel.extrusion,
@@ -42,7 +43,12 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     }
     say(
         "insertion",
-        format!("before line {} (byte {}): the end of the last layer", mandrel.insertion_line, mandrel.insertion_byte),
+        format!(
+            "before line {} (byte {}{}): the end of the last layer",
+            mandrel.insertion_line,
+            mandrel.insertion_byte,
+            if prepared.binary.is_some() { " of the text libbgcode's converter makes of it" } else { "" }
+        ),
     );
     say(
         "mesh",
