@@ -284,13 +284,13 @@ impl GcodeEncoding {
         })
     }
 
-    /// A block's text as libbgcode's converter writes it, unpacked by way of `scratch`.
-    pub fn decode(self, data: &[u8], scratch: &mut Vec<u8>) -> Vec<u8> {
+    /// A block's text as libbgcode's converter writes it, by way of the `scratch` buffers.
+    pub fn decode(self, data: &[u8], [unpacked, lines]: [&mut Vec<u8>; 2]) -> Vec<u8> {
         match self {
-            GcodeEncoding::None => meatpack::converted_lines(data, false),
+            GcodeEncoding::None => meatpack::converted_lines(data, false, lines),
             GcodeEncoding::MeatPack | GcodeEncoding::MeatPackComments => {
-                meatpack::unpack(data, scratch);
-                meatpack::converted_lines(scratch, true)
+                meatpack::unpack(data, unpacked);
+                meatpack::converted_lines(unpacked, true, lines)
             }
         }
     }

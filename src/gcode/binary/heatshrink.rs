@@ -15,13 +15,31 @@ struct Bits<'a> {
 }
 
 impl Bits<'_> {
+    /// Tops the buffer up to at least 32 bits, four bytes at a time while there are four.
+    #[inline(always)]
+    fn refill(&mut self) {
+        if self.held >= 32 {
+            return;
+        }
+        if let Some(four) = self.data.get(self.next..self.next + 4) {
+            let word = u32::from_be_bytes([four[0], four[1], four[2], four[3]]);
+            self.buffer = self.buffer << 32 | u64::from(word);
+            self.next += 4;
+            self.held += 32;
+        } else {
+            while self.held <= 56 {
+                let Some(&byte) = self.data.get(self.next) else { break };
+                self.buffer = self.buffer << 8 | u64::from(byte);
+                self.next += 1;
+                self.held += 8;
+            }
+        }
+    }
+
     #[inline(always)]
     fn take(&mut self, count: u32) -> Option<usize> {
-        while self.held < count {
-            let &byte = self.data.get(self.next)?;
-            self.buffer = self.buffer << 8 | u64::from(byte);
-            self.next += 1;
-            self.held += 8;
+        if self.held < count {
+            return None;
         }
         self.held -= count;
         Some((self.buffer >> self.held) as usize & ((1 << count) - 1))
@@ -35,7 +53,10 @@ pub fn decode(data: &[u8], window_bits: u32, lookahead_bits: u32, size: usize, o
     out.clear();
     out.reserve(size);
     let mut bits = Bits { data, next: 0, buffer: 0, held: 0 };
-    while let Some(tag) = bits.take(1) {
+    loop {
+        // A symbol is at most 1 + 12 + 4 bits: one top-up a symbol.
+        bits.refill();
+        let Some(tag) = bits.take(1) else { break };
         if tag == 1 {
             let Some(byte) = bits.take(8) else { break };
             if out.len() == size {
@@ -49,9 +70,15 @@ pub fn decode(data: &[u8], window_bits: u32, lookahead_bits: u32, size: usize, o
             if out.len() + count > size {
                 return false;
             }
-            for _ in 0..count {
-                let byte = if offset > out.len() { 0 } else { out[out.len() - offset] };
-                out.push(byte);
+            if offset >= count && offset <= out.len() {
+                let from = out.len() - offset;
+                out.extend_from_within(from..from + count);
+            } else {
+                // Overlapping its own output (a run), or reaching before the start.
+                for _ in 0..count {
+                    let byte = if offset > out.len() { 0 } else { out[out.len() - offset] };
+                    out.push(byte);
+                }
             }
         }
     }

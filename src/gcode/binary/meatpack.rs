@@ -190,11 +190,20 @@ pub fn unpack(packed: &[u8], out: &mut Vec<u8>) {
 /// A G-code block's text as libbgcode's converter writes it: without the lines that hold
 /// nothing but blanks or an empty comment, and, for MeatPack (`g_spaces`), with a space put back
 /// before each parameter of a G line (a line that starts with `G`) where there is none.
-pub fn converted_lines(text: &[u8], g_spaces: bool) -> Vec<u8> {
-    // At most a space before every other character, and a newline at the end.
-    let mut out = vec![0; text.len() * 2 + 1];
+pub fn converted_lines(text: &[u8], g_spaces: bool, scratch: &mut Vec<u8>) -> Vec<u8> {
+    // At most a space before every other character, and a newline at the end; written into the
+    // caller's buffer (a fresh one this size a block is a fresh mapping each time), then copied
+    // out at its size.
+    let out = scratch;
+    if out.len() < text.len() * 2 + 1 {
+        out.resize(text.len() * 2 + 1, 0);
+    }
     let mut len = 0;
-    for line in text.split(|&b| b == b'\n') {
+    let mut start = 0;
+    let ends = memchr::memchr_iter(b'\n', text).chain(std::iter::once(text.len()));
+    for end in ends {
+        let line = &text[start..end];
+        start = end + 1;
         let blank = |b: &u8| *b == b' ' || *b == b'\t';
         let empty = match line.first() {
             None => true,
@@ -212,7 +221,8 @@ pub fn converted_lines(text: &[u8], g_spaces: bool) -> Vec<u8> {
             len += 1;
             let mut previous = b'G';
             for &c in &line[1..] {
-                if G_PARAMETER[c as usize] && previous != b' ' {
+                // Digits, points and signs, the most of a G line, sort below every letter.
+                if c >= b'A' && G_PARAMETER[c as usize] && previous != b' ' {
                     out[len] = b' ';
                     len += 1;
                 }
@@ -227,8 +237,7 @@ pub fn converted_lines(text: &[u8], g_spaces: bool) -> Vec<u8> {
         out[len] = b'\n';
         len += 1;
     }
-    out.truncate(len);
-    out
+    out[..len].to_vec()
 }
 
 /// Packs a block's text; `keep_comments` is the comment-keeping variant PrusaSlicer writes.
@@ -326,7 +335,7 @@ mod tests {
         assert!(packed.len() < text.len());
         let mut text = Vec::new();
         unpack(&packed, &mut text);
-        let text = converted_lines(&text, true);
+        let text = converted_lines(&text, true, &mut Vec::new());
         assert_eq!(text, b"G1 X10.5 Y-3 E0.04\nM104 S200\n;TYPE:External perimeter\nG1 F1800\n");
     }
 
@@ -335,6 +344,6 @@ mod tests {
         let packed = encode(b";LAYER_CHANGE\nG1 Z0.2\n", false);
         let mut text = Vec::new();
         unpack(&packed, &mut text);
-        assert_eq!(converted_lines(&text, true), b"G1 Z0.2\n");
+        assert_eq!(converted_lines(&text, true, &mut Vec::new()), b"G1 Z0.2\n");
     }
 }

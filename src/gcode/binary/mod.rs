@@ -341,6 +341,7 @@ fn check_order(found: &[Block]) -> Result<(), BinaryError> {
 struct Scratch {
     data: Vec<u8>,
     unpacked: Vec<u8>,
+    lines: Vec<u8>,
 }
 
 /// A block's text, as libbgcode's converter writes it.
@@ -355,7 +356,7 @@ fn block_text(file: &[u8], block: &Block, scratch: &mut Scratch) -> Result<Vec<u
                 what,
                 code: block.encoding(),
             })?;
-            Ok(encoding.decode(data, &mut scratch.unpacked))
+            Ok(encoding.decode(data, [&mut scratch.unpacked, &mut scratch.lines]))
         }
         Kind::Thumbnail => Ok(metadata::thumbnail_text(&block.params, data)),
         kind => {
