@@ -6,7 +6,7 @@ use super::inputs::{Bytes, display, parse_patterns, read_gcode, read_mesh};
 use super::output::{PendingFile, write_output};
 use super::preview;
 use crate::gcode::Mandrel;
-use crate::gcode::binary::BinaryGcode;
+use crate::gcode::binary::{self, BinaryGcode};
 use crate::job::report::Laps;
 use crate::mesh::Frame;
 use crate::{Error, Job};
@@ -75,11 +75,12 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             Some((original, blocks)) if binary_out => {
                 write_output(target, |w| blocks.write_combined(original, &file, combined, w))
             }
-            None if binary_out => {
-                return Err(Error::Usage(
-                    "--output-format binary needs binary G-code as INPUT, for its blocks' compression".into(),
-                ));
-            }
+            None if binary_out => write_output(target, |w| {
+                // Made whole, as libbgcode's converter makes a text file binary.
+                let mut text = Vec::with_capacity(file.len() + (1 << 20));
+                combined.write_to(&file, &mut text)?;
+                w.write_all(&binary::from_text(&text).map_err(std::io::Error::other)?)
+            }),
             _ => write_output(target, |w| combined.write_to(&file, w)),
         },
     };
@@ -119,14 +120,6 @@ pub fn prepare(
     let input = args.input.as_deref();
     let decoding = Instant::now();
     let gcode = read_gcode(input)?;
-    if gcode.binary.is_none() && args.output_format == Some(OutputFormat::Binary) {
-        // Made from a binary file, the output keeps that file's blocks and their compression;
-        // from text there are none to keep.
-        return Err(Error::Usage(format!(
-            "--output-format binary needs binary G-code as INPUT; {} is text",
-            display(input)
-        )));
-    }
     // A binary file's decoding is part of reading its G-code (a text file's is mapped).
     let decode_s = if gcode.binary.is_some() { decoding.elapsed().as_secs_f64() } else { 0.0 };
     let file = gcode.text;

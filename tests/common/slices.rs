@@ -148,9 +148,12 @@ pub fn prusa_plate(name: &str, stls: &[&Path], options: &[&str]) -> PathBuf {
 /// by `encoding` (libbgcode's names: tests/fixtures/bgcode.py).
 pub fn libbgcode_binary(gcode: &Path, compression: &str, encoding: &str) -> PathBuf {
     let stem = gcode.file_stem().unwrap().to_string_lossy();
-    made(&format!("{stem}_{compression}_{encoding}.bgcode"), |out| {
-        run(pybgcode().arg("binary").arg(gcode).arg(out).args([compression, encoding]), "libbgcode (pybgcode)");
-    })
+    made(&format!("{stem}_{compression}_{encoding}.bgcode"), |out| libbgcode_convert(gcode, out, compression, encoding))
+}
+
+/// The same, into `out`, made afresh.
+pub fn libbgcode_convert(gcode: &Path, out: &Path, compression: &str, encoding: &str) {
+    run(pybgcode().arg("binary").arg(gcode).arg(out).args([compression, encoding]), "libbgcode (pybgcode)");
 }
 
 /// A binary file as libbgcode's converter makes it text, checksums verified; Err holds what

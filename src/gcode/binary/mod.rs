@@ -8,6 +8,7 @@
 //! and encoding, so the file keeps the parameters its slicer chose.
 
 mod blocks;
+mod from_text;
 mod heatshrink;
 mod meatpack;
 mod metadata;
@@ -19,6 +20,7 @@ use std::io::{self, Write};
 use std::ops::Range;
 
 pub use blocks::MAGIC;
+pub use from_text::from_text;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum BinaryError {
@@ -51,6 +53,8 @@ pub enum BinaryError {
     NoComments { at: usize },
     #[error("the {found} block at byte {at} is out of order: {expected}")]
     Order { at: usize, found: &'static str, expected: &'static str },
+    #[error("it cannot be made binary G-code, whose metadata are PrusaSlicer's: {0}")]
+    NotPrusa(&'static str),
     #[error("its {what} block at byte {at} is not text: {error}")]
     NotText { at: usize, what: &'static str, error: std::str::Utf8Error },
 }
