@@ -106,25 +106,22 @@ pub fn from_text(text: &[u8]) -> Result<Vec<u8>, BinaryError> {
             }
             continue;
         }
-        if number < 5 {
-            if let Some(at) = line.find("prepared by") {
-                let by = trim(&line[at + "prepared by".len()..]);
-                if !by.is_empty() {
-                    file_metadata.push(("Prepared by".into(), by.to_string()));
-                }
-                continue;
+        if let Some(at) = line.find("prepared by").filter(|_| number < 5) {
+            let by = trim(&line[at + "prepared by".len()..]);
+            if !by.is_empty() {
+                file_metadata.push(("Prepared by".into(), by.to_string()));
             }
+            continue;
         }
         let key = line.split_once('=').map(|(k, _)| trim(k));
-        if let Some((stat, shared)) = key.and_then(|k| Some((k, statistic(k)?))) {
-            if let Some(value) = value_of(line, stat) {
-                if !found.iter().any(|(k, _)| *k == stat) {
-                    let key = PRINTER.iter().map(|(k, _)| *k).chain(PRINT).find(|k| *k == stat).unwrap_or_default();
-                    found.push((key, value.to_string()));
-                }
-                if !shared || !in_config {
-                    continue;
-                }
+        let stat = key.and_then(|k| Some((k, statistic(k)?)));
+        if let Some(((stat, shared), value)) = stat.and_then(|(k, shared)| Some(((k, shared), value_of(line, k)?))) {
+            if !found.iter().any(|(k, _)| *k == stat) {
+                let key = PRINTER.iter().map(|(k, _)| *k).chain(PRINT).find(|k| *k == stat).unwrap_or_default();
+                found.push((key, value.to_string()));
+            }
+            if !shared || !in_config {
+                continue;
             }
         }
         if !in_config && value_of(line, "prusaslicer_config") == Some("begin") {
