@@ -19,8 +19,14 @@ fn repo(path: &str) -> PathBuf {
     root.join(path)
 }
 
-/// The mandrel reader, and placement against the example saddle's box and index.
+/// The mandrel reader, and placement against the example saddle's box and index; and the text
+/// made binary, which must read back.
 pub fn gcode(data: &[u8]) {
+    // Small inputs only: the conversion compresses the whole file, and the real slices in the
+    // corpus would slow every run of the reader.
+    if let Some(binary) = (data.len() < 100_000).then(|| conformal::gcode::binary::from_text(data).ok()).flatten() {
+        conformal::gcode::binary::BinaryGcode::read(&binary).expect("text made binary reads back");
+    }
     let Ok(mandrel) = Mandrel::read(data) else { return };
     let _ = (mandrel.bed(), mandrel.defaults(), mandrel.setting("layer_height"));
     assert!(mandrel.insertion <= data.len(), "the insertion point lies in the file");
