@@ -154,7 +154,8 @@ fn a_real_prusaslicer_slice_with_a_raft_goes_through_binary() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
     let text = libbgcode_ascii(&target).unwrap();
-    let from_text = conformal().current_dir(repo("")).args(args).arg("/dev/null").arg(&slice).output().unwrap();
+    let text_report = dir.path().join("text_report.json");
+    let from_text = conformal().current_dir(repo("")).args(args).arg(&text_report).arg(&slice).output().unwrap();
     assert!(from_text.status.success(), "{}", String::from_utf8_lossy(&from_text.stderr));
     let block = |g: &str| {
         g.lines()

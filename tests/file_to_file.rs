@@ -84,3 +84,36 @@ fn a_file_read_in_pieces_is_the_pipes() {
         assert!(in_place == piped, "{layers} layers: --in-place differs from stdout");
     }
 }
+
+/// A pipe or a device named as the output or the report (`-o /dev/null`, a FIFO) is written
+/// into, never replaced by a file renamed over it.
+#[test]
+fn a_pipe_named_as_output_or_report_is_written_into_not_replaced() {
+    use std::os::unix::fs::FileTypeExt;
+    let dir = tempfile::tempdir().unwrap();
+    let (out, report) = (dir.path().join("out.fifo"), dir.path().join("report.fifo"));
+    for fifo in [&out, &report] {
+        assert!(std::process::Command::new("mkfifo").arg(fifo).status().unwrap().success());
+    }
+    let readers: Vec<_> = [out.clone(), report.clone()]
+        .into_iter()
+        .map(|f| std::thread::spawn(move || std::fs::read(f).unwrap()))
+        .collect();
+    let run = conformal()
+        .current_dir(repo(""))
+        .args(["examples/saddle.gcode", "--mesh", "examples/saddle.stl", "--pattern", "spiral", "-o"])
+        .arg(&out)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    // Checked before the readers are joined: a pipe replaced is never opened, and its reader
+    // would wait for ever.
+    for fifo in [&out, &report] {
+        assert!(std::fs::metadata(fifo).unwrap().file_type().is_fifo(), "{} was replaced", fifo.display());
+    }
+    let read: Vec<Vec<u8>> = readers.into_iter().map(|r| r.join().unwrap()).collect();
+    assert!(String::from_utf8_lossy(&read[0]).contains(";CONFORMAL"), "the G-code went through the pipe");
+    assert!(serde_json::from_slice::<serde_json::Value>(&read[1]).is_ok(), "the report went through the pipe");
+}

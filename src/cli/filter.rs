@@ -36,13 +36,16 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     // reader as it finishes each stretch of them (see `copy_ahead`), and the rest around them
     // once the job is worked out; otherwise the whole file is written from the bytes read.
     let target = target.filter(|t| *t != Path::new("-"));
+    // Only a regular file (or none yet) is written beside and renamed over; `write_output`
+    // writes straight into a device or a pipe.
+    let regular_target = target.filter(|t| std::fs::metadata(t).map_or(true, |m| m.is_file()));
     let input = args.input.as_deref().filter(|p| *p != Path::new("-"));
     // A pipe named as the input (`<(…)`) is read once, by the job, into memory, and written from
     // there: only a regular file can give its bytes again for the rest of the output.
     let input = input.filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file()));
     // Binary G-code is decoded whole before the job starts, and written block by block after it.
     let input = input.filter(|p| !starts_binary(p) && args.output_format != Some(OutputFormat::Binary));
-    let file_to_file = target.zip(input).and_then(|(target, input)| {
+    let file_to_file = regular_target.zip(input).and_then(|(target, input)| {
         let pending = PendingFile::create(target).ok()?; // a target that cannot be made is reported below
         Some((pending, input))
     });

@@ -22,6 +22,13 @@ pub fn write_output(path: Option<&Path>, write: impl FnOnce(&mut dyn Write) -> i
 }
 
 fn write_file(path: &Path, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> Result<(), Error> {
+    // A device or a pipe (`/dev/null`, `/dev/stdout`, a FIFO) is written to, not replaced: a
+    // file renamed over /dev/null would take its place for every program on the machine.
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
+        let io = |source| Error::Io { path: path.display().to_string(), source };
+        let mut out = BufWriter::with_capacity(1 << 16, File::options().write(true).open(path).map_err(io)?);
+        return write(&mut out).and_then(|()| out.flush()).map_err(io);
+    }
     let mut pending = PendingFile::create(path)?;
     let written = {
         let mut out = BufWriter::with_capacity(1 << 16, pending.file());
