@@ -3,6 +3,7 @@
 
 use super::BinaryError;
 use super::meatpack;
+use rayon::prelude::*;
 use std::io::{Read, Write};
 use std::ops::Range;
 
@@ -10,8 +11,8 @@ pub const MAGIC: &[u8; 4] = b"GCDE";
 const VERSION: u32 = 1;
 pub const FILE_HEADER_LEN: usize = 10;
 
-/// No block of G-code holds more text than this (libbgcode's cache), so no block claims more.
-pub const MAX_GCODE_BLOCK_TEXT: usize = 65536;
+/// No block of G-code holds more text than this (libbgcode's cache).
+const MAX_GCODE_BLOCK_TEXT: usize = 65536;
 /// The most a block may claim uncompressed: far above what libbgcode writes (64 KiB of G-code a
 /// block; metadata and thumbnails of some hundred KiB), so that a damaged size is refused before
 /// anything is allocated for it.
@@ -257,6 +258,28 @@ pub fn write_block(kind: Kind, compression: Compression, params: &[u8], data: &[
     out
 }
 
+/// G-code text as libbgcode cuts it into blocks (whole lines, as many as fit in 64 KiB), each
+/// encoded and compressed, on every core.
+pub fn gcode_blocks(text: &[u8], compression: Compression, encoding: GcodeEncoding, checksummed: bool) -> Vec<Vec<u8>> {
+    let mut chunks = Vec::new();
+    let (mut start, mut at) = (0, 0);
+    for line in text.split_inclusive(|&b| b == b'\n') {
+        if at + line.len() - start > MAX_GCODE_BLOCK_TEXT && at > start {
+            chunks.push(start..at);
+            start = at;
+        }
+        at += line.len();
+    }
+    if at > start {
+        chunks.push(start..at);
+    }
+    let params = encoding.code().to_le_bytes();
+    chunks
+        .into_par_iter()
+        .map(|chunk| write_block(Kind::Gcode, compression, &params, &encoding.encode(&text[chunk]), checksummed))
+        .collect()
+}
+
 /// The file header of a file whose blocks carry a CRC32 if `checksummed`.
 pub fn file_header(checksummed: bool) -> [u8; FILE_HEADER_LEN] {
     let mut header = [0; FILE_HEADER_LEN];
@@ -282,6 +305,14 @@ impl GcodeEncoding {
             2 => GcodeEncoding::MeatPackComments,
             _ => return None,
         })
+    }
+
+    fn code(self) -> u16 {
+        match self {
+            GcodeEncoding::None => 0,
+            GcodeEncoding::MeatPack => 1,
+            GcodeEncoding::MeatPackComments => 2,
+        }
     }
 
     /// A block's text as libbgcode's converter writes it, by way of the `scratch` buffers.

@@ -3,10 +3,9 @@
 //! become the metadata and thumbnail blocks, and every other line goes into the G-code blocks.
 
 use super::BinaryError;
-use super::blocks::{self, Compression, GcodeEncoding, Kind, MAX_GCODE_BLOCK_TEXT};
+use super::blocks::{self, Compression, GcodeEncoding, Kind};
 use super::metadata;
 use base64::Engine;
-use rayon::prelude::*;
 
 /// The printer metadata's keys, in libbgcode's order; `true` where the key is also a setting of
 /// the configuration block (and there stays a setting as well).
@@ -199,33 +198,8 @@ pub fn from_text(text: &[u8]) -> Result<Vec<u8>, BinaryError> {
     }
     out.extend(meta(Kind::PrintMetadata, Compression::None, &print));
     out.extend(meta(Kind::SlicerMetadata, Compression::Deflate, &slicer));
-    // libbgcode's blocks: whole lines, as many as fit in 64 KiB.
-    let mut chunks = Vec::new();
-    let (mut start, mut at) = (0, 0);
-    for line in gcode.as_bytes().split_inclusive(|&b| b == b'\n') {
-        if at + line.len() - start > MAX_GCODE_BLOCK_TEXT && at > start {
-            chunks.push(start..at);
-            start = at;
-        }
-        at += line.len();
-    }
-    if at > start {
-        chunks.push(start..at);
-    }
-    let encoding = GcodeEncoding::MeatPackComments;
-    let params = 2u16.to_le_bytes();
-    let written: Vec<Vec<u8>> = chunks
-        .into_par_iter()
-        .map(|c| {
-            blocks::write_block(
-                Kind::Gcode,
-                Compression::Heatshrink12,
-                &params,
-                &encoding.encode(&gcode.as_bytes()[c]),
-                checksummed,
-            )
-        })
-        .collect();
+    let written =
+        blocks::gcode_blocks(gcode.as_bytes(), Compression::Heatshrink12, GcodeEncoding::MeatPackComments, checksummed);
     written.iter().for_each(|block| out.extend_from_slice(block));
     Ok(out)
 }

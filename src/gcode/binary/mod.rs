@@ -14,7 +14,7 @@ mod meatpack;
 mod metadata;
 
 use crate::gcode::assemble::Combined;
-use blocks::{Block, GcodeEncoding, Kind, MAX_GCODE_BLOCK_TEXT};
+use blocks::{Block, GcodeEncoding, Kind};
 use rayon::prelude::*;
 use std::io::{self, Write};
 use std::ops::Range;
@@ -251,34 +251,10 @@ impl BinaryGcode {
         out
     }
 
-    /// G-code text as blocks like `like`, each holding whole lines up to libbgcode's block size.
+    /// G-code text as blocks like `like`: its compression and encoding.
     fn write_gcode(&self, text: &[u8], like: &Block, out: &mut dyn Write) -> io::Result<()> {
         let encoding = GcodeEncoding::from_u16(like.encoding()).unwrap_or(GcodeEncoding::None);
-        let mut chunks = Vec::new();
-        let mut start = 0;
-        let mut at = 0;
-        for line in text.split_inclusive(|&b| b == b'\n') {
-            if at + line.len() - start > MAX_GCODE_BLOCK_TEXT && at > start {
-                chunks.push(start..at);
-                start = at;
-            }
-            at += line.len();
-        }
-        if at > start {
-            chunks.push(start..at);
-        }
-        let written: Vec<Vec<u8>> = chunks
-            .into_par_iter()
-            .map(|chunk| {
-                blocks::write_block(
-                    Kind::Gcode,
-                    like.compression,
-                    &like.params,
-                    &encoding.encode(&text[chunk]),
-                    self.checksummed,
-                )
-            })
-            .collect();
+        let written = blocks::gcode_blocks(text, like.compression, encoding, self.checksummed);
         written.iter().try_for_each(|block| out.write_all(block))
     }
 
