@@ -43,6 +43,16 @@ fn blocks(file: &[u8]) -> Vec<(u16, u16, std::ops::Range<usize>)> {
     found
 }
 
+/// The new block's lines: from its `;CONFORMAL` line to the end code's `;TYPE:Custom`.
+fn block(gcode: &str) -> Vec<String> {
+    gcode
+        .lines()
+        .skip_while(|l| !l.starts_with(";CONFORMAL"))
+        .take_while(|l| !l.starts_with(";TYPE:Custom"))
+        .map(str::to_string)
+        .collect()
+}
+
 fn run_in(dir: &Path, args: &[&str]) -> std::process::Output {
     conformal().current_dir(repo("")).args(args).arg(dir).output().unwrap()
 }
@@ -91,13 +101,6 @@ fn in_place_keeps_it_binary_with_its_compression_and_libbgcode_reads_it() {
         );
         // The pattern's lines are the text job's, apart from what MeatPack drops of G lines
         // (their comments: the new block has none).
-        let block = |g: &str| {
-            g.lines()
-                .skip_while(|l| !l.starts_with(";CONFORMAL"))
-                .take_while(|l| !l.starts_with(";TYPE:Custom"))
-                .map(str::to_string)
-                .collect::<Vec<_>>()
-        };
         assert!(block(&theirs).len() > 100);
         assert_eq!(block(&theirs), block(&ascii_job), "{compression} {encoding}");
         // Every block keeps its compression, and the G-code blocks the pattern does not go in
@@ -157,13 +160,6 @@ fn a_real_prusaslicer_slice_with_a_raft_goes_through_binary() {
     let text_report = dir.path().join("text_report.json");
     let from_text = conformal().current_dir(repo("")).args(args).arg(&text_report).arg(&slice).output().unwrap();
     assert!(from_text.status.success(), "{}", String::from_utf8_lossy(&from_text.stderr));
-    let block = |g: &str| {
-        g.lines()
-            .skip_while(|l| !l.starts_with(";CONFORMAL"))
-            .take_while(|l| !l.starts_with(";TYPE:Custom"))
-            .map(str::to_string)
-            .collect::<Vec<_>>()
-    };
     let text_block = block(std::str::from_utf8(&from_text.stdout).unwrap());
     assert!(text_block.len() > 50);
     assert_eq!(block(&text), text_block, "the binary file's pattern is the text file's");

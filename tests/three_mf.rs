@@ -7,12 +7,9 @@ use common::slices::{prusa_3mf, prusa_plate, trimesh_stl};
 use common::*;
 use std::path::Path;
 
-fn report(args: &[&str], gcode: &Path) -> (Vec<u8>, serde_json::Value) {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("report.json");
-    let out = conformal().args(args).arg("--report").arg(&path).arg(gcode).output().unwrap();
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    (out.stdout, serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap())
+/// The filter's output and report on `gcode`, a slice made in target/slices.
+fn report(args: &[&str], gcode: &Path) -> (String, serde_json::Value) {
+    report_of(args, gcode.to_str().unwrap())
 }
 
 const PATTERN: [&str; 4] = ["--pattern", "hilbert:order=3,size=10", "--on-collision", "warn"];
@@ -52,12 +49,11 @@ fn object_picks_one_of_a_plate_of_two() {
     let gcode = prusa_3mf("dome_and_cube", &plate);
     let mesh = plate.to_str().unwrap();
     for (object, z_top) in [("dome_small.stl", 2.0), ("2", 20.0)] {
-        let (out, r) = report(
+        let (text, r) = report(
             &["--pattern", "spiral:radius=3", "--mesh", mesh, "--object", object, "--on-collision", "warn"],
             &gcode,
         );
         assert_eq!(r["offset_source"], "3mf");
-        let text = String::from_utf8(out).unwrap();
         let block = &text[text.find(";CONFORMAL").unwrap()..];
         let zs: Vec<f64> = block
             .lines()
