@@ -85,6 +85,34 @@ fn a_file_read_in_pieces_is_the_pipes() {
     }
 }
 
+/// A print whose M73 progress lines are all rewritten: thousands of short stretches of the
+/// mandrel between them, written from memory rather than copied each by the kernel, and a big
+/// one copied, in the same file.
+#[test]
+fn a_file_of_many_rewritten_lines_is_the_pipes() {
+    let stl = repo("tests/fixtures/dome_small.stl");
+    let slice =
+        common::slices::prusa("dome_small_prusa_m73", &stl, &["--remaining-times", "--gcode-flavor", "marlin2"]);
+    let text = std::fs::read_to_string(&slice).unwrap();
+    let first = text.find("\n;LAYER_CHANGE\n").unwrap() + 1;
+    let end = text.rfind(";TYPE:Custom").unwrap();
+    // Its layers four times over, and one M73-free stretch longer than the copy's threshold.
+    let filler = format!(";{}\n", "x".repeat(70_000));
+    let big = [&text[..first], &text[first..end].repeat(4), &filler, &text[end..]].concat();
+    let dir = tempfile::tempdir().unwrap();
+    let gcode = dir.path().join("m73.gcode");
+    std::fs::write(&gcode, big).unwrap();
+    let [to_file, in_place, piped] = three_ways(
+        "tests/fixtures/dome_small.stl",
+        gcode.to_str().unwrap(),
+        &["--pattern", "spiral", "--on-collision", "warn"],
+    );
+    let rewritten = String::from_utf8_lossy(&piped).lines().filter(|l| l.starts_with("M73 ")).count();
+    assert!(rewritten > 500, "{rewritten} progress lines");
+    assert!(to_file == piped, "-o differs from stdout");
+    assert!(in_place == piped, "--in-place differs from stdout");
+}
+
 /// A pipe or a device named as the output or the report (`-o /dev/null`, a FIFO) is written
 /// into, never replaced by a file renamed over it.
 #[test]

@@ -119,12 +119,27 @@ fn write_at(_: &File, _: &[u8], _: u64) -> io::Result<()> {
 pub fn write_combined(
     out: &mut File,
     source: &mut File,
+    file: &[u8],
     combined: &Combined,
-    len: usize,
     ahead: Option<Range<usize>>,
 ) -> io::Result<()> {
+    // Short stretches of the mandrel (between many small rewrites, such as a print's M73 lines)
+    // are written from its mapped bytes through one buffer; only long ones are worth the kernel's
+    // copy, whose seeks and calls a stretch cost seconds over a few hundred thousand of them.
+    const FROM_MEMORY: usize = 1 << 16;
+    let mut out = io::BufWriter::with_capacity(1 << 16, out);
+    // Where the writer stands; nowhere known at first.
+    let mut position = u64::MAX;
+    let put = |out: &mut io::BufWriter<&mut File>, position: &mut u64, to: u64, bytes: &[u8]| {
+        if *position != to {
+            out.seek(SeekFrom::Start(to))?;
+        }
+        out.write_all(bytes)?;
+        *position = to + bytes.len() as u64;
+        io::Result::Ok(())
+    };
     let mut at = 0u64;
-    for piece in combined.pieces(len) {
+    for piece in combined.pieces(file.len()) {
         match piece {
             Piece::Mandrel(range) => {
                 let in_place =
@@ -136,20 +151,26 @@ pub fn write_combined(
                 for part in parts {
                     let want = part.len() as u64;
                     let to = at + (part.start - range.start) as u64;
-                    if copy_range(source, out, part.start as u64, to, want)? != want {
+                    if part.len() <= FROM_MEMORY {
+                        put(&mut out, &mut position, to, &file[part])?;
+                        continue;
+                    }
+                    out.flush()?;
+                    if copy_range(source, out.get_mut(), part.start as u64, to, want)? != want {
                         return Err(io::Error::other("the G-code changed while it was read"));
                     }
+                    position = to + want;
                 }
                 at += range.len() as u64;
             }
             Piece::New(bytes) => {
-                out.seek(SeekFrom::Start(at))?;
-                out.write_all(bytes)?;
+                put(&mut out, &mut position, at, bytes)?;
                 at += bytes.len() as u64;
             }
         }
     }
     // Bytes copied ahead past the real end, when the offsets did not hold, are cut off.
+    let out = out.into_inner().map_err(io::IntoInnerError::into_error)?;
     out.set_len(at)
 }
 

@@ -70,7 +70,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             if !source.metadata().is_ok_and(|m| m.len() == file.len() as u64) {
                 return Err(pending.error(std::io::Error::other("the G-code changed while it was read")));
             }
-            copy_ahead::write_combined(pending.file(), &mut source, combined, file.len(), ahead)
+            copy_ahead::write_combined(pending.file(), &mut source, &file, combined, ahead)
                 .map_err(|e| pending.error(e))?;
             pending.persist()
         }
