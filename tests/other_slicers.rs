@@ -1,10 +1,22 @@
-//! G-code from the slicers of PrusaSlicer's family that mark their files their own way: a real
-//! Bambu Studio slice (tests/fixtures/make_other_tools.sh says where it comes from).
+//! G-code from the slicers of PrusaSlicer's family that mark their files their own way: real
+//! Bambu Studio and OrcaSlicer slices (tests/fixtures/make_other_tools.sh says where they come from).
 
 mod common;
 use common::*;
 
 const BAMBU: &str = "tests/fixtures/bambu_studio_cube20.gcode";
+const ORCA: &str = "tests/fixtures/orcaslicer_plate.gcode";
+const ORCA_PLATE: &str = "tests/fixtures/orcaslicer_plate.stl";
+/// A raster on the top of the plate's second cube (`cube_1.stl id:1`), fine enough for the
+/// filter's checks to have a hundred extrusions to look at.
+const ON_ORCAS_CUBE: [&str; 6] = [
+    "--mesh",
+    ORCA_PLATE,
+    "--pattern",
+    "zigzag:spacing=0.5,width=4,height=4,center=129.45,125.11",
+    "--max-segment",
+    "0.2",
+];
 
 #[test]
 fn a_bambu_studio_slice_is_placed_and_extended_in_its_own_markers() {
@@ -81,7 +93,8 @@ fn klipper_plate() -> (std::path::PathBuf, std::path::PathBuf) {
 }
 
 /// For each extruding line that starts with `needle`, the object open around it (`""` for none);
-/// every START closed by its own END before another opens.
+/// every START closed by its own END before another opens. Retractions and wipes are left out:
+/// the slicers themselves put them after an object's END.
 fn objects_around(gcode: &str, needle: &str) -> Vec<String> {
     let mut open: Option<String> = None;
     let mut found = Vec::new();
@@ -91,7 +104,7 @@ fn objects_around(gcode: &str, needle: &str) -> Vec<String> {
             open = Some(name.to_string());
         } else if let Some(name) = line.strip_prefix("EXCLUDE_OBJECT_END NAME=") {
             assert_eq!(open.take().as_deref(), Some(name), "an END for an object not open");
-        } else if line.starts_with(needle) && line.contains(" E") {
+        } else if line.starts_with(needle) && line.contains(" E") && !line.contains(" E-") {
             found.push(open.clone().unwrap_or_default());
         }
     }
@@ -135,4 +148,70 @@ fn on_klipper_the_pattern_belongs_to_the_object_it_drapes_or_to_its_own() {
     objects_around(&over_both, "G1 X");
     let starts = |g: &str| g.lines().filter(|l| l.starts_with("EXCLUDE_OBJECT_")).count();
     assert_eq!(starts(&over_both), starts(&input) + 1 + 2, "one define, one START and END for the one layer");
+}
+
+#[test]
+fn an_orcaslicer_slice_is_placed_and_extended_in_its_own_markers_and_statistics() {
+    let (output, report) = report_of(&ON_ORCAS_CUBE, ORCA);
+    let input = std::fs::read_to_string(repo(ORCA)).unwrap();
+    // Its outer walls (`;TYPE:Outer wall`) place the plate where OrcaSlicer put it: the plate's
+    // mesh is in bed coordinates.
+    assert_eq!(report["offset_source"], "detected");
+    let offset: Vec<f64> = report["offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(offset.iter().all(|v| v.abs() < 0.05), "{offset:?}");
+    assert_eq!(report["mandrel"]["flavor"], "klipper");
+    assert_eq!(report["mandrel"]["layers"], 25);
+    // Every property the filter promises: one layer height over the cube, E by volume, the
+    // mandrel's lines as they were but for the statistics.
+    let expect = Expect { offset: [0.0; 3], ..CURA_DEFAULTS };
+    check_combined(&input, &output, &Oracle::load(ORCA_PLATE), &expect);
+    // The new layer goes before the end code, whose Klipper macro is still there, and names its
+    // feature as OrcaSlicer names it.
+    let block = block_lines(&input, &output);
+    let lines: Vec<&str> = output.lines().collect();
+    let end = input.lines().position(|l| l == "PRINT_END").unwrap();
+    assert_eq!(lines[block.end + end - block.start], "PRINT_END");
+    assert_eq!(output.matches("PRINT_START EXTRUDER=260 BED=105").count(), 1);
+    assert!(lines[block.clone()].contains(&";TYPE:Top surface"), "OrcaSlicer's name for the feature");
+    // Both of its layer counts, the header's and the closing one, count the new layer.
+    for key in ["; total layer number: ", "; total layers count = "] {
+        let count = |t: &str| t.lines().find_map(|l| l.strip_prefix(key)).unwrap().to_string();
+        assert_eq!((count(&input).as_str(), count(&output).as_str()), ("25", "26"), "{key}");
+    }
+    // OrcaSlicer's post-processing runs the tool on its file in place: the same bytes.
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("plate.gcode");
+    std::fs::copy(repo(ORCA), &target).unwrap();
+    let ran = conformal().args(ON_ORCAS_CUBE).arg("--in-place").arg(&target).output().unwrap();
+    assert!(ran.status.success(), "{}", String::from_utf8_lossy(&ran.stderr));
+    assert!(std::fs::read_to_string(&target).unwrap() == output, "--in-place wrote other bytes");
+}
+
+#[test]
+fn on_klipper_an_orcaslicer_slice_keeps_its_macros_and_the_block_is_the_cubes() {
+    // As a Klipper user's Moonraker makes the file ready for `exclude_object`.
+    let gcode = common::slices::made("orcaslicer_plate_klipper.gcode", |out| {
+        std::fs::copy(repo(ORCA), out).unwrap();
+        let script = "import sys, preprocess_cancellation as p; p.process_file_for_cancellation(sys.argv[1])";
+        let ran = common::slices::tools_python_code(script).arg(out).output().unwrap();
+        assert!(ran.status.success(), "preprocess_cancellation: {}", String::from_utf8_lossy(&ran.stderr));
+    });
+    let input = std::fs::read_to_string(&gcode).unwrap();
+    let output = run_filter(&ON_ORCAS_CUBE, gcode.to_str().unwrap());
+    let block = block_lines(&input, &output);
+    let lines: Vec<&str> = output.lines().collect();
+    let owners = objects_around(&lines[block.clone()].join("\n"), "G1 X");
+    assert!(!owners.is_empty() && owners.iter().all(|o| o == "cube_1_stl_id_1_copy_0"), "{owners:?}");
+    // Every macro and object line of the file is there, in its order, and none is left open.
+    let klipper = |lines: &[&str]| {
+        lines
+            .iter()
+            .filter(|l| l.starts_with("PRINT_") || l.starts_with("EXCLUDE_OBJECT"))
+            .map(|l| l.to_string())
+            .collect::<Vec<_>>()
+    };
+    let mandrels = [&lines[..block.start], &lines[block.end..]].concat();
+    assert!(klipper(&mandrels) == klipper(&input.lines().collect::<Vec<_>>()), "a macro or object line lost or moved");
+    assert_eq!(klipper(&lines).len(), klipper(&mandrels).len() + 2, "the block's START and END");
+    objects_around(&output, "G1 X");
 }

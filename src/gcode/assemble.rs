@@ -122,7 +122,7 @@ pub fn combine(
                     w.line(";LAYER_CHANGE");
                     w.line(&format!(";Z:{top:.3}"));
                     w.line(&format!(";HEIGHT:{}", settings.layer_height));
-                    w.line(";TYPE:Top solid infill");
+                    w.line(if mandrel.bambu_feature_names { ";TYPE:Top surface" } else { ";TYPE:Top solid infill" });
                 }
             }
         }
@@ -318,7 +318,7 @@ fn header_splices(
     if let Some(total) = &mandrel.print_stats_total {
         splices.push(replace(total, format!("{}", total.value as i64 + new_layers as i64)));
     }
-    if let Some(count) = &mandrel.layer_count {
+    for count in &mandrel.layer_counts {
         splices.push(replace(count, format!("{}", count.value as i64 + new_layers as i64)));
     }
     for time in mandrel.time.iter().filter(|f| !is_placeholder(f)) {

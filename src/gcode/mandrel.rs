@@ -136,7 +136,10 @@ pub struct Mandrel {
     pub extruder_settings: Vec<HashMap<String, String>>,
     /// What gives those stacks, for messages.
     pub extruder_settings_told_by: &'static str,
-    pub layer_count: Option<HeaderField>,
+    /// The layer count as the file states it: Cura's `;LAYER_COUNT:`, Bambu Studio's and
+    /// OrcaSlicer's header `; total layer number:`, and OrcaSlicer's closing `; total layers count =`
+    /// (which some printers' firmware reads instead).
+    pub layer_counts: Vec<HeaderField>,
     /// `;TIME:` (seconds) and Griffin's `;PRINT.TIME:`.
     pub time: Vec<HeaderField>,
     /// `;Filament used:` in metres, a value for each of the machine's extruders.
@@ -173,6 +176,9 @@ pub struct Mandrel {
     pub progress: Vec<Progress>,
     /// Bambu Studio marks layers and features its own way, and new layers are marked so too.
     pub bambu_markers: bool,
+    /// The features go by Bambu Studio's names (`Outer wall`, `Top surface`), as in OrcaSlicer's
+    /// files, whose layers are marked PrusaSlicer's way: new layers name theirs so too.
+    pub bambu_feature_names: bool,
     /// Klipper's `EXCLUDE_OBJECT_DEFINE` lines, and where the last one ends.
     pub klipper_objects: Vec<super::klipper::KlipperObject>,
     pub klipper_defines_end: Option<usize>,
@@ -328,7 +334,7 @@ struct Reader<'f> {
     flavor: String,
     layer_height: Option<f64>,
     settings_text: String,
-    layer_count: Option<HeaderField>,
+    layer_counts: Vec<HeaderField>,
     time: Vec<HeaderField>,
     filament_used_m: Vec<HeaderField>,
     extruder_trains: Vec<TrainLine>,
@@ -359,6 +365,7 @@ struct Reader<'f> {
     prusa: bool,
     /// The layers are marked Bambu Studio's way.
     bambu: bool,
+    bambu_feature_names: bool,
     in_prusa_config: bool,
     prusa_settings: HashMap<String, String>,
     prusa_stats: PrusaStats,
@@ -529,7 +536,7 @@ impl<'f> Reader<'f> {
             settings,
             extruder_settings,
             extruder_settings_told_by: "its ;SETTING_3 block",
-            layer_count: self.layer_count,
+            layer_counts: self.layer_counts,
             time: self.time,
             filament_used_m: self.filament_used_m,
             extruder_trains: self.extruder_trains,
@@ -550,6 +557,7 @@ impl<'f> Reader<'f> {
             layer_spans: self.layer_spans,
             progress: self.progress,
             bambu_markers: self.bambu,
+            bambu_feature_names: self.bambu_feature_names,
             klipper_objects: self.klipper_objects,
             klipper_defines_end: self.klipper_defines_end,
             print_stats_total: self.print_stats_total,

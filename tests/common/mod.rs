@@ -131,7 +131,8 @@ pub fn moves(text: &str) -> Vec<Move> {
 pub fn block_lines(input: &str, output: &str) -> std::ops::Range<usize> {
     let out_lines: Vec<&str> = output.lines().collect();
     let mut start = out_lines.iter().position(|l| l.starts_with(";CONFORMAL:")).expect("a conformal block");
-    let markers = [";LAYER:", ";TYPE:", ";LAYER_CHANGE", ";Z:", ";HEIGHT:"];
+    // The new layer's markers and its progress line come before the `;CONFORMAL:` line.
+    let markers = [";LAYER:", ";TYPE:", ";LAYER_CHANGE", ";Z:", ";HEIGHT:", "M73 "];
     while markers.iter().any(|m| out_lines[start - 1].starts_with(m)) {
         start -= 1;
     }
@@ -152,11 +153,12 @@ pub struct Expect {
 pub const CURA_DEFAULTS: Expect =
     Expect { offset: [117.5, 117.5, 0.0], layer_height: 0.2, line_width: 0.4, filament_diameter: 1.75, layers: 1 };
 
-/// Every property of must-show 1, checked on the bytes the tool wrote.
-/// PrusaSlicer's statistics lines that the tool rewrites (README: "Lines the tool rewrites").
-pub const PRUSA_REWRITTEN: [&str; 3] =
-    ["; filament used [mm] =", "; filament used [cm3] =", "; estimated printing time"];
+/// The statistics lines of PrusaSlicer and its forks that the tool rewrites (README: "What the
+/// combined file holds"): filament, time, OrcaSlicer's layer counts and the progress lines.
+pub const PRUSA_REWRITTEN: [&str; 5] =
+    ["; filament used [mm] =", "; filament used [cm3] =", "; estimated printing time", "; total layer", "M73 "];
 
+/// Every property of must-show 1, checked on the bytes the tool wrote.
 pub fn check_combined(input: &str, output: &str, oracle: &Oracle, expect: &Expect) {
     let block = block_lines(input, output);
     let in_lines: Vec<&str> = input.lines().collect();

@@ -65,7 +65,9 @@ impl Reader<'_> {
             // 1257.61 mm is 3024.90 of it).
             self.prusa_stats.volume_mm3.push(list_fields(line, value));
         } else if let Some(value) = scan::meta(line, b" total layer number:").filter(|_| self.last_layer.is_none()) {
-            self.layer_count = field(line, value);
+            self.layer_counts.extend(field(line, value));
+        } else if let Some(value) = scan::meta(line, b" total layers count =").filter(|_| self.last_layer.is_some()) {
+            self.layer_counts.extend(field(line, value));
         } else if let Some(value) = scan::meta(line, b" model printing time:") {
             // `; model printing time: 4m 48s; total estimated time: 11m 36s`
             let (model, total) = value.split_at(value.iter().position(|&b| b == b';').unwrap_or(value.len()));
@@ -112,7 +114,9 @@ impl Reader<'_> {
                 self.layer_end = None;
             }
         } else if let Some(value) = scan::meta(line, b"TYPE:").or_else(|| scan::meta(line, b" FEATURE:")) {
-            self.outer_wall = OUTER_WALLS.contains(&value.trim_ascii());
+            let feature = value.trim_ascii();
+            self.outer_wall = OUTER_WALLS.contains(&feature);
+            self.bambu_feature_names |= feature == b"Outer wall";
         } else if let Some(value) = scan::meta(line, b"TIME_ELAPSED:") {
             if self.last_layer.is_some() && self.layer_end.is_none() {
                 let elapsed = scan::parse_f64(value).unwrap_or(0.0);

@@ -82,7 +82,7 @@ impl Reader<'_> {
         if let Some(v) = scan::meta(line, b"TARGET_MACHINE.NAME:") {
             self.target_machine = Some(String::from_utf8_lossy(v).trim().to_string());
         } else if let Some(v) = scan::meta(line, b"LAYER_COUNT:") {
-            self.layer_count = field(line, v);
+            self.layer_counts.extend(field(line, v));
         } else if let Some(v) = scan::meta(line, b"FLAVOR:") {
             self.flavor = String::from_utf8_lossy(v).trim().to_string();
         } else if let Some(v) = scan::meta(line, b"Layer height:") {

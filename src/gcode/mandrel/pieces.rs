@@ -234,6 +234,8 @@ impl<'f> Reader<'f> {
         self.outer_walls.append(walls);
         self.tools.append(std::mem::take(&mut later.tools));
         self.time.append(&mut later.time);
+        self.layer_counts.append(&mut later.layer_counts);
+        self.bambu_feature_names |= later.bambu_feature_names;
         self.progress.append(&mut later.progress);
         self.klipper_objects.append(&mut later.klipper_objects);
         self.klipper_defines_end = later.klipper_defines_end.or(self.klipper_defines_end);
