@@ -65,7 +65,8 @@ fn a_bambu_studio_slice_is_placed_and_extended_in_its_own_markers() {
 
 /// PrusaSlicer's slice of a plate of two objects, labelled, made ready for Klipper's
 /// `exclude_object` by Moonraker's own preprocessor (preprocess_cancellation, from PyPI), as
-/// Klipper users' files are.
+/// Klipper users' files are. Its start and layer code tell Klipper the layers, as the Klipper
+/// profiles of PrusaSlicer and OrcaSlicer do.
 fn klipper_plate() -> (std::path::PathBuf, std::path::PathBuf) {
     let stls = [repo("tests/fixtures/dome_small.stl"), repo("tests/fixtures/cube20.stl")];
     let plate =
@@ -79,7 +80,9 @@ fn klipper_plate() -> (std::path::PathBuf, std::path::PathBuf) {
                 "--bed-shape",
                 "0x0,235x0,235x235,0x235",
             ])
-            .args(["--nozzle-diameter", "0.4", "--filament-diameter", "1.75", "--layer-height", "0.2", "-o"])
+            .args(["--nozzle-diameter", "0.4", "--filament-diameter", "1.75", "--layer-height", "0.2"])
+            .args(["--start-gcode", "SET_PRINT_STATS_INFO TOTAL_LAYER=[total_layer_count]"])
+            .args(["--layer-gcode", "SET_PRINT_STATS_INFO CURRENT_LAYER={layer_num + 1}", "-o"])
             .arg(out)
             .arg(&plate)
             .output()
@@ -214,4 +217,25 @@ fn on_klipper_an_orcaslicer_slice_keeps_its_macros_and_the_block_is_the_cubes() 
     assert!(klipper(&mandrels) == klipper(&input.lines().collect::<Vec<_>>()), "a macro or object line lost or moved");
     assert_eq!(klipper(&lines).len(), klipper(&mandrels).len() + 2, "the block's START and END");
     objects_around(&output, "G1 X");
+}
+
+#[test]
+fn on_klipper_the_print_stats_count_the_new_layers() {
+    let (plate, gcode) = klipper_plate();
+    let input = std::fs::read_to_string(&gcode).unwrap();
+    let args = ["--mesh", plate.to_str().unwrap(), "--object", "cube20.stl", "--pattern", "spiral:radius=4"];
+    let output =
+        run_filter(&[&args[..], &["--layers", "2", "--on-collision", "warn"]].concat(), gcode.to_str().unwrap());
+    let values = |g: &str, key: &str| -> Vec<i64> {
+        g.lines().filter_map(|l| l.strip_prefix(key)).map(|v| v.trim().parse().unwrap()).collect()
+    };
+    let total = |g: &str| values(g, "SET_PRINT_STATS_INFO TOTAL_LAYER=");
+    let layers = input.matches("\n;LAYER_CHANGE").count() as i64;
+    assert_eq!((total(&input), total(&output)), (vec![layers], vec![layers + 2]));
+    // Every layer says which it is, the new ones after the mandrel's.
+    let current = values(&output, "SET_PRINT_STATS_INFO CURRENT_LAYER=");
+    assert_eq!(current, (1..=layers + 2).collect::<Vec<_>>());
+    let block = block_lines(&input, &output);
+    let in_block = output.lines().skip(block.start).take(block.len());
+    assert_eq!(in_block.filter(|l| l.starts_with("SET_PRINT_STATS_INFO CURRENT_LAYER=")).count(), 2);
 }
