@@ -1,6 +1,7 @@
 //! 3MF projects as the mesh: PrusaSlicer 2.5's own files, with the object moved and turned on the
-//! plate, and a plate of two objects; the plate checked against trimesh's reading of the same file,
-//! and damaged archives refused.
+//! plate, and a plate of two objects; the plate checked against trimesh's reading of the same file;
+//! a Bambu Studio project of parts in files of their own, with its own slice; and damaged archives
+//! refused.
 
 mod common;
 use common::slices::{prusa_3mf, prusa_plate, trimesh_stl};
@@ -134,4 +135,37 @@ fn a_project_written_by_curas_own_3mf_writer_places_the_part() {
     let walls: Vec<f64> = r["walls_offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     assert!(walls[0].hypot(walls[1]) < 0.05 && walls[2].abs() < 0.05, "walls say {walls:?}");
     assert_eq!(r["fit_misfit"], 0, "{r}");
+}
+
+/// Bambu Studio's sliced project (`.gcode.3mf`, what it sends to the printer) holds its G-code.
+fn bambu_slice() -> std::path::PathBuf {
+    common::slices::made("bambu_studio_pudding.gcode", |out| {
+        let file = std::fs::File::open(repo("tests/fixtures/bambu_studio_pudding.gcode.3mf")).unwrap();
+        let mut archive = zip::ZipArchive::new(file).unwrap();
+        let mut gcode = archive.by_name("Metadata/plate_1.gcode").unwrap();
+        std::io::copy(&mut gcode, &mut std::fs::File::create(out).unwrap()).unwrap();
+    })
+}
+
+#[test]
+fn a_bambu_studio_project_places_its_parts_where_its_printer_prints_them() {
+    // Four parts of one object, each in the project's own file for it (`p:path`), printed in
+    // four filaments of the AMS (T0, T1, T2, T9) through one nozzle.
+    let threemf = repo("tests/fixtures/bambu_studio_pudding.3mf");
+    let gcode = bambu_slice();
+    let args = ["--mesh", threemf.to_str().unwrap(), "--pattern", "spiral:radius=3", "--on-collision", "warn"];
+    let (output, r) = report(&args, &gcode);
+    assert_eq!(r["offset_source"], "3mf", "{r}");
+    assert_eq!(r["triangles"], 8896 + 3672 + 17674 + 1490, "every part, once");
+    // The X1 Carbon's G-code is the nozzle's position less its extruder_offset (0x2): the plate
+    // is there, and the walls, read independently, put it there too.
+    assert!(std::fs::read_to_string(&gcode).unwrap().contains("\n; extruder_offset = 0x2\n"));
+    assert_eq!(r["offset"], serde_json::json!([0.0, -2.0, 0.0]));
+    let walls: Vec<f64> = r["walls_offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(walls[0].hypot(walls[1] + 2.0) < 0.05 && walls[2].abs() < 0.05, "walls say {walls:?}");
+    assert_eq!(r["fit_misfit"], 0, "{r}");
+    // The new layer is Bambu Studio's, on the last filament the mandrel used.
+    let block = &output[output.find(";CONFORMAL").unwrap()..];
+    assert!(output[..output.find(";CONFORMAL").unwrap()].ends_with("; FEATURE: Top surface\nM73 P99 R2\n"));
+    assert!(!block[..block.find("; FEATURE: Custom").unwrap()].lines().any(|l| l.starts_with('T')));
 }

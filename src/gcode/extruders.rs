@@ -113,6 +113,13 @@ impl Mandrel {
             Dialect::Cura if !self.extruder_settings.is_empty() => {
                 ToolCount { count: self.extruder_settings.len(), exact: true, told_by: self.extruder_settings_told_by }
             }
+            // Bambu Studio's and OrcaSlicer's `T` picks a filament, of which a nozzle may feed
+            // several (from an AMS); PrusaSlicer's lists have a value for each extruder.
+            Dialect::PrusaSlicer if self.settings.contains_key("filament_diameter") => ToolCount {
+                count: self.settings["filament_diameter"].split(',').count(),
+                exact: true,
+                told_by: "its filament_diameter setting",
+            },
             Dialect::PrusaSlicer if self.settings.contains_key("nozzle_diameter") => ToolCount {
                 count: self.settings["nozzle_diameter"].split(',').count(),
                 exact: true,

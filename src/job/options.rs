@@ -62,7 +62,8 @@ pub struct Options {
     /// STL + offset = G-code coordinates; found from the outer walls when `None`.
     pub offset: Option<DVec3>,
     /// The mesh is in the bed's coordinates already (a 3MF's build put it there): without an
-    /// `offset` it is placed where it is, checked against the walls like a given offset.
+    /// `offset` it is placed where it is, less the nozzle's offset as the slicer subtracts it,
+    /// and checked against the walls like a given offset.
     pub mesh_on_bed: bool,
     pub head: Head,
     /// The steepest slope the pattern may go over: what the head's cone clears when `None`.

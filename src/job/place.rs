@@ -27,7 +27,10 @@ pub fn place(
         |source| Error::Placement { path: names.gcode.clone(), mesh: names.mesh.clone(), source: Box::new(source) };
     let layering = print.layering();
     let (line_width, layer_height) = (print.line_width, print.layer_height);
-    let given = options.offset.or(options.mesh_on_bed.then_some(DVec3::ZERO));
+    // A mesh in the bed's coordinates is where the nozzle goes; the slicers write its
+    // coordinates less its offset (Bambu Lab's printers state 0x2).
+    let on_bed = || DVec3::ZERO - mandrel.extruder(mandrel.state.tool).nozzle_offset.extend(0.0);
+    let given = options.offset.or(options.mesh_on_bed.then(on_bed));
     let offset = match given {
         Some(offset) => {
             report.offset_source = if options.offset.is_some() { OffsetSource::Given } else { OffsetSource::ThreeMf };
