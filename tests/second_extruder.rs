@@ -320,7 +320,7 @@ fn prusaslicer_switches_through_its_own_toolchange_code() {
         .output()
         .unwrap();
     let said = String::from_utf8_lossy(&inspect.stdout);
-    assert!(said.contains("its nozzle_diameter setting gives 2 extruders (T0–T1)"), "{said}");
+    assert!(said.contains("its filament_diameter setting gives 2 extruders (T0–T1)"), "{said}");
     assert!(said.contains("T0 210 °C, 1.75 mm filament, T1 235 °C, 2.85 mm filament"), "{said}");
     assert!(
         said.contains("the patterns print with T1 at 235 °C, switching from T0, and back for the end code"),
