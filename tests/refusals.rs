@@ -96,7 +96,13 @@ fn unknown_patterns_and_parameters_list_what_is_accepted() {
 #[test]
 fn a_pattern_beside_the_mandrel() {
     let stl = path(&repo(SADDLE_STL)).to_string();
-    refused(&strs(&with(&stl, "hilbert:order=3,size=20,center=20,20")), None, &["misses the mandrel", "center=20,20"]);
+    // Told in the bed's coordinates, in which the user placed it: the saddle is 30 mm square,
+    // centred on the Ender-3's bed.
+    refused(
+        &strs(&with(&stl, "hilbert:order=3,size=20,center=20,20")),
+        None,
+        &["misses the mandrel", "center=20,20", "spans 10.00..30.00 by 10.00..30.00", "the mesh 102.50..132.50"],
+    );
 }
 
 #[test]

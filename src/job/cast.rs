@@ -15,6 +15,9 @@ pub struct Caster<'a> {
     pub footprint: Footprint,
     pub shift: DVec2,
     pub max_segment: f64,
+    /// The plane coordinates are the bed's (the filter's, where the user typed the pattern's
+    /// place in them), not the mesh's own: a miss is told in them.
+    pub on_bed: bool,
 }
 
 impl Caster<'_> {
@@ -27,6 +30,7 @@ impl Caster<'_> {
                 .map_err(|source| Error::Pattern { spec: spec(), source })?;
             paths.iter_mut().flatten().for_each(|q| *q -= self.shift);
             let projection = project(&paths, self.index, self.max_segment)
+                .map_err(|source| if self.on_bed { source.on_bed(self.shift) } else { source })
                 .map_err(|source| Error::Projection { spec: spec(), source: Box::new(source) })?;
             report.points += projection.points;
             report.missed += projection.missed;

@@ -410,7 +410,14 @@ impl Job {
 fn caster<'a>(index: &'a PlanarIndex, frame: &'a Frame, offset: DVec3, max_segment: f64) -> Caster<'a> {
     let shift: DVec2 = frame.to_plane(offset);
     let (min, max) = index.footprint();
-    Caster { index, frame, footprint: Footprint { min: min + shift, max: max + shift }, shift, max_segment }
+    Caster {
+        index,
+        frame,
+        footprint: Footprint { min: min + shift, max: max + shift },
+        shift,
+        max_segment,
+        on_bed: true,
+    }
 }
 
 /// The job as a picture sees it.

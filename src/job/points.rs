@@ -39,7 +39,7 @@ impl Points {
         let (min, max) = index.footprint();
         let footprint = Footprint { min, max };
         let max_segment = options.max_segment;
-        let caster = Caster { index: &index, frame: &frame, footprint, shift: DVec2::ZERO, max_segment };
+        let caster = Caster { index: &index, frame: &frame, footprint, shift: DVec2::ZERO, max_segment, on_bed: false };
         let mut runs = Vec::new();
         for pattern in patterns {
             runs.extend(caster.cast(&[pattern], 0.0, &mut report)?);

@@ -11,7 +11,7 @@ mod subdivide;
 
 pub use layers::{Layer, Stack, Stacking, Travel, joins, stack_layers};
 pub use order::{PathOrder, Step};
-pub use project::{MAX_POINTS, Projection, ProjectionError, project};
+pub use project::{MAX_POINTS, Projection, ProjectionError, Span, project};
 pub use split::pieces;
 pub use strategy::{Course, LayerPlan, LayerStrategy, Source};
 pub use subdivide::subdivide;

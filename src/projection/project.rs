@@ -8,10 +8,10 @@ use glam::DVec2;
 pub enum ProjectionError {
     #[error(
         "the pattern misses the mandrel: none of its {points} points meets the mesh (the pattern \
-         spans {pattern_min:?}..{pattern_max:?}, the mesh's footprint {mesh_min:?}..{mesh_max:?}, \
-         in the plane across the direction)"
+         spans {pattern}, the mesh {mesh}, across the direction{frame})",
+        frame = if *on_bed { " in bed coordinates" } else { " in the mesh's coordinates" }
     )]
-    MissesMesh { points: usize, pattern_min: [f64; 2], pattern_max: [f64; 2], mesh_min: [f64; 2], mesh_max: [f64; 2] },
+    MissesMesh { points: usize, pattern: Span, mesh: Span, on_bed: bool },
     #[error("the pattern's projected runs are all single points: nothing can be extruded")]
     NothingToPrint,
     #[error("--max-segment must be a positive length, not {0}")]
@@ -21,6 +21,44 @@ pub enum ProjectionError {
          the {MAX_POINTS} this tool casts; use a larger --max-segment or a smaller pattern"
     )]
     TooManyPoints { points: f64, max_segment: f64 },
+}
+
+/// A box across the direction, from its lowest corner to its highest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Span {
+    pub min: DVec2,
+    pub max: DVec2,
+}
+
+impl std::fmt::Display for Span {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let (min, max) = (self.min, self.max);
+        write!(f, "{:.2}..{:.2} by {:.2}..{:.2}", min.x, max.x, min.y, max.y)
+    }
+}
+
+impl ProjectionError {
+    /// The same error told in coordinates `shift` from the mesh's: the bed's, where the caller
+    /// placed the mesh there and the user typed the pattern's place in them.
+    ///
+    /// ```
+    /// use conformal::projection::{ProjectionError, Span};
+    /// use glam::DVec2;
+    /// let span = |x: f64| Span { min: DVec2::splat(x), max: DVec2::splat(x + 10.0) };
+    /// let missed = ProjectionError::MissesMesh { points: 4, pattern: span(-40.0), mesh: span(0.0), on_bed: false };
+    /// let told = missed.on_bed(DVec2::new(100.0, 100.0)).to_string();
+    /// assert!(told.contains("the pattern spans 60.00..70.00 by 60.00..70.00, the mesh 100.00..110.00"), "{told}");
+    /// assert!(told.ends_with("in bed coordinates)"), "{told}");
+    /// ```
+    pub fn on_bed(self, shift: DVec2) -> Self {
+        let moved = |s: Span| Span { min: s.min + shift, max: s.max + shift };
+        match self {
+            Self::MissesMesh { points, pattern, mesh, .. } => {
+                Self::MissesMesh { points, pattern: moved(pattern), mesh: moved(mesh), on_bed: true }
+            }
+            other => other,
+        }
+    }
 }
 
 /// Points cast together: enough to keep both cores busy, few enough to hold their hits lightly.
@@ -109,10 +147,12 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
         let (mesh_min, mesh_max) = index.footprint();
         return Err(ProjectionError::MissesMesh {
             points: projection.points,
-            pattern_min: all().fold(DVec2::INFINITY, DVec2::min).to_array(),
-            pattern_max: all().fold(DVec2::NEG_INFINITY, DVec2::max).to_array(),
-            mesh_min: mesh_min.to_array(),
-            mesh_max: mesh_max.to_array(),
+            pattern: Span {
+                min: all().fold(DVec2::INFINITY, DVec2::min),
+                max: all().fold(DVec2::NEG_INFINITY, DVec2::max),
+            },
+            mesh: Span { min: mesh_min, max: mesh_max },
+            on_bed: false,
         });
     }
     if projection.runs.is_empty() {
@@ -259,13 +299,12 @@ mod tests {
     fn a_pattern_that_misses_is_told_where_it_lies() {
         let index = square_with_a_slot();
         let path: Path2 = (0..2 * CHUNK).map(|i| DVec2::new(5.0, -8.0 + 3.0 * i as f64 / CHUNK as f64)).collect();
-        let Err(ProjectionError::MissesMesh { points, pattern_min, pattern_max, .. }) = project(&[path], &index, 1e9)
-        else {
+        let Err(ProjectionError::MissesMesh { points, pattern, .. }) = project(&[path], &index, 1e9) else {
             panic!("a path down the slot meets nothing");
         };
         assert_eq!(
-            (points, pattern_min, pattern_max),
-            (2 * CHUNK, [5.0, -8.0], [5.0, -8.0 + 3.0 * (2 * CHUNK - 1) as f64 / CHUNK as f64])
+            (points, pattern.min, pattern.max),
+            (2 * CHUNK, DVec2::new(5.0, -8.0), DVec2::new(5.0, -8.0 + 3.0 * (2 * CHUNK - 1) as f64 / CHUNK as f64))
         );
     }
 
