@@ -3,10 +3,13 @@
 # Released under the same terms as conformal.
 
 import os
+import platform
 import shlex
 import shutil
+import stat
 import struct
 import subprocess
+import sys
 import tempfile
 from typing import List, Optional, Tuple
 
@@ -87,7 +90,7 @@ class ConformalPattern(Script):
                 "binary":
                 {
                     "label": "Conformal Program",
-                    "description": "Where the conformal program is. Leave empty to find it on the PATH or beside this script.",
+                    "description": "Where the conformal program is. Leave empty to use the one the Conformal Printing package brings, else one beside this script, else one on the PATH.",
                     "type": "str",
                     "default_value": ""
                 },
@@ -170,15 +173,18 @@ class ConformalPattern(Script):
             if not os.path.isfile(given):
                 raise ConformalError("The conformal program {} does not exist.".format(given))
             return given
-        found = shutil.which("conformal")
+        looked = []
+        for place in program_places(os.path.dirname(os.path.abspath(__file__))):
+            if os.path.isfile(place):
+                make_runnable(place)
+                return place
+            looked.append(place)
+        found = shutil.which(PROGRAM)
         if found:
             return found
-        here = os.path.dirname(os.path.abspath(__file__))
-        for name in ("conformal", "conformal.exe"):
-            beside = os.path.join(here, name)
-            if os.path.isfile(beside):
-                return beside
-        raise ConformalError("The conformal program is not on the PATH nor beside this script; set its path in the script's settings.")
+        raise ConformalError("The conformal program was not found: not at {}, nor on the PATH ({}). Install the "
+                             "Conformal Printing package, or give the program's path in the script's Conformal "
+                             "Program setting.".format(" nor ".join(looked), os.environ.get("PATH", "")))
 
     def _print_settings(self) -> List[str]:
         """The profile's values the G-code itself does not carry (Cura adds its settings only when saving).
@@ -243,6 +249,32 @@ class ConformalPattern(Script):
                     title="Conformal pattern not added", message_type=Message.MessageType.WARNING).show()
         except Exception:
             Logger.logException("w", "Could not show the conformal pattern's message")
+
+
+PROGRAM = "conformal.exe" if sys.platform == "win32" else "conformal"
+
+
+def platform_folder() -> str:
+    """The package's folder for this system's program: linux-x86_64, windows-x86_64, macos-aarch64, ..."""
+    system = platform.system().lower()
+    system = {"darwin": "macos"}.get(system, system)
+    machine = platform.machine().lower()
+    machine = {"amd64": "x86_64", "x64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
+    return system + "-" + machine
+
+
+def program_places(here: str) -> List[str]:
+    """Where the program may be, in the order looked: in the package this script came in (its
+    resources/scripts/ beside bin/), then beside the script."""
+    package = os.path.dirname(os.path.dirname(here))
+    return [os.path.join(package, "bin", platform_folder(), PROGRAM), os.path.join(here, PROGRAM)]
+
+
+def make_runnable(path: str) -> None:
+    """Cura unpacks packages without their Unix modes."""
+    mode = os.stat(path).st_mode
+    if os.name == "posix" and not mode & stat.S_IXUSR:
+        os.chmod(path, mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
 
 
 # Each extruder's settings that a switch to the pattern's extruder reads.

@@ -110,7 +110,7 @@ class ScriptInCura(unittest.TestCase):
     def test_a_binary_off_the_path_is_said_so(self):
         os.environ["PATH"], saved = "/nonexistent", os.environ["PATH"]
         try:
-            self.assert_untouched_and_told({"mesh": SADDLE_STL}, "not on the PATH")
+            self.assert_untouched_and_told({"mesh": SADDLE_STL}, "nor on the PATH (/nonexistent)")
         finally:
             os.environ["PATH"] = saved
 
