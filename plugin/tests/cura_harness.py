@@ -6,9 +6,13 @@ Application is a small stand-in that answers the global stack's settings from a 
 Uranium scene, and records the messages shown.
 """
 
+import atexit
 import importlib.util
 import os
+import shutil
+import subprocess
 import sys
+import tempfile
 import types
 
 CURA_PLUGIN = "/usr/lib/cura/plugins/PostProcessingPlugin"
@@ -148,6 +152,21 @@ def cura_list(text):
     data.append("".join(lines[at + 1:]))
     assert "".join(data) == text
     return data
+
+
+_package = {}
+
+
+def built_package():
+    """The Cura package as plugin/build-package makes it, built once per test run (in a folder
+    removed when the run ends)."""
+    if "path" not in _package:
+        folder = tempfile.mkdtemp(prefix="conformal-package-")
+        atexit.register(shutil.rmtree, folder, True)
+        done = subprocess.run([os.path.join(REPO, "plugin", "build-package"), folder],
+                              capture_output=True, text=True, check=True)
+        _package["path"] = done.stdout.strip()
+    return _package["path"]
 
 
 def binary():

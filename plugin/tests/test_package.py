@@ -16,17 +16,10 @@ import cura_harness
 from cura_harness import REPO
 
 SADDLE_STL = os.path.join(REPO, "examples", "saddle.stl")
-_built = {}
 
 
 def package():
-    """The package, built once for these tests."""
-    if "path" not in _built:
-        _built["folder"] = tempfile.mkdtemp(prefix="conformal-package-")
-        done = subprocess.run([os.path.join(REPO, "plugin", "build-package"), _built["folder"]],
-                              capture_output=True, text=True, check=True)
-        _built["path"] = done.stdout.strip()
-    return _built["path"]
+    return cura_harness.built_package()
 
 
 def unpack(into):
@@ -35,11 +28,6 @@ def unpack(into):
         for name in archive.namelist():
             archive.extract(name, into)
     return os.path.join(into, "files", "plugins", "ConformalPrinting")
-
-
-def tearDownModule():
-    if "folder" in _built:
-        shutil.rmtree(_built["folder"])
 
 
 class Package(unittest.TestCase):
