@@ -110,30 +110,20 @@ fn main() {
             ""
         };
         let mut baseline = String::new();
-        if let Ok(embree) = std::env::var("EMBREE_RAYS") {
-            let points_path = dir.path().join("points.bin");
-            let bytes: Vec<u8> = path.iter().flat_map(|q| [q.x.to_le_bytes(), q.y.to_le_bytes()]).flatten().collect();
-            std::fs::write(&points_path, bytes).unwrap();
-            // Rays per second and rays that met the mesh, one at a time and in packets of 16.
-            let embree_run = |width: &str| {
-                let out = Command::new(&embree).arg(&stl_path).arg(&points_path).arg("3").arg(width).output().unwrap();
-                let text = String::from_utf8_lossy(&out.stdout).into_owned();
-                let mut words = text.split_whitespace().map(|w| w.parse::<f64>().ok());
-                words.next().flatten().zip(words.next().flatten())
-            };
-            if let (Some((single, single_hits)), Some((packets, packet_hits))) = (embree_run("1"), embree_run("16")) {
-                let ours = path.len() as f64 / rays1;
-                let slipped = |hits: f64| path.len() - hits as usize;
-                baseline = format!(
-                    "Embree 3, one core: single rays {:.1} M rays/s, ours ×{:.2}; coherent 16-ray packets {:.1} M rays/s, ours ×{:.2}; rays let through the mesh (all over it): Embree's {} and {}, ours none (asserted above)",
-                    single / 1e6,
-                    ours / single,
-                    packets / 1e6,
-                    ours / packets,
-                    slipped(single_hits),
-                    slipped(packet_hits),
-                );
-            }
+        // Rays per second and rays that met the mesh, one at a time and in packets of 16.
+        let embree_run = |width| embree(&stl_path, &path, width, dir.path());
+        if let (Some((single, single_hits)), Some((packets, packet_hits))) = (embree_run(1), embree_run(16)) {
+            let ours = path.len() as f64 / rays1;
+            let slipped = |hits: f64| path.len() - hits as usize;
+            baseline = format!(
+                "Embree 3, one core: single rays {:.1} M rays/s, ours ×{:.2}; coherent 16-ray packets {:.1} M rays/s, ours ×{:.2}; rays let through the mesh (all over it): Embree's {} and {}, ours none (asserted above)",
+                single / 1e6,
+                ours / single,
+                packets / 1e6,
+                ours / packets,
+                slipped(single_hits),
+                slipped(packet_hits),
+            );
         }
         row(
             &format!("rays alone, path order, {n} triangles (each hit's point, normal and triangle, into one buffer)"),

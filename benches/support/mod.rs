@@ -14,9 +14,16 @@ pub fn surface(x: f64, y: f64) -> f64 {
 /// The saddle on an n × n grid with alternating diagonals; `closed` adds a bottom at z = 0 and
 /// walls, as the example's STL has (4n² + 8n triangles), else the top alone (2n²).
 pub fn saddle(n: usize, closed: bool) -> Mesh {
-    let at = |i: usize, j: usize, top: bool| {
-        let (x, y) = (-15.0 + 30.0 * i as f64 / n as f64, -15.0 + 30.0 * j as f64 / n as f64);
-        Vec3::new(x as f32, y as f32, if top { surface(x, y) as f32 } else { 0.0 })
+    height_field(n, 30.0, surface, closed)
+}
+
+/// The surface `top` over the square of `side` mm centred on the origin, on an n × n grid with
+/// alternating diagonals; `closed` adds a bottom at z = 0 and walls (4n² + 8n triangles), else
+/// it is the top alone (2n²).
+pub fn height_field(n: usize, side: f64, top: impl Fn(f64, f64) -> f64, closed: bool) -> Mesh {
+    let at = |i: usize, j: usize, on_top: bool| {
+        let (x, y) = (side * (i as f64 / n as f64 - 0.5), side * (j as f64 / n as f64 - 0.5));
+        Vec3::new(x as f32, y as f32, if on_top { top(x, y) as f32 } else { 0.0 })
     };
     let mut triangles = Vec::with_capacity(if closed { 4 * n * n + 8 * n } else { 2 * n * n });
     let mut quad = |a: Vec3, b: Vec3, c: Vec3, d: Vec3, diagonal: bool| {
@@ -43,6 +50,33 @@ pub fn saddle(n: usize, closed: bool) -> Mesh {
     Mesh { triangles, degenerate_dropped: 0 }
 }
 
+/// The Stanford bunny, a real scan (69,451 triangles, holes and slivers as scanned), stood up
+/// (its y is up) and scaled from metres to `width` mm across, on the bed; each triangle split
+/// `splits` times into four at its edges' midpoints, which keeps the scan's uneven shapes at 4^k
+/// times the count.
+pub fn bunny(width: f64, splits: u32) -> Mesh {
+    use std::io::Read;
+    let packed = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/bench/meshes/stanford_bunny.stl.gz")).unwrap();
+    let mut stl = Vec::new();
+    flate2::read::GzDecoder::new(&packed[..]).read_to_end(&mut stl).unwrap();
+    let scan = conformal::mesh::read_stl(&stl).unwrap();
+    let corners = || scan.triangles.iter().flat_map(|t| t.0);
+    let (lo, hi) = corners().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
+    let scale = width as f32 / (hi.x - lo.x);
+    let place = |p: Vec3| Vec3::new(p.x - (lo.x + hi.x) / 2.0, (lo.z + hi.z) / 2.0 - p.z, p.y - lo.y) * scale;
+    let mut triangles: Vec<Triangle> = scan.triangles.iter().map(|t| Triangle(t.0.map(place))).collect();
+    for _ in 0..splits {
+        triangles = triangles
+            .iter()
+            .flat_map(|Triangle([a, b, c])| {
+                let (ab, bc, ca) = ((*a + *b) / 2.0, (*b + *c) / 2.0, (*c + *a) / 2.0);
+                [[*a, ab, ca], [ab, *b, bc], [ca, bc, *c], [ab, bc, ca]].map(Triangle)
+            })
+            .collect();
+    }
+    Mesh { triangles, degenerate_dropped: 0 }
+}
+
 /// The smallest n whose closed saddle has at least `triangles` triangles.
 pub fn closed_side_for(triangles: usize) -> usize {
     (1..).find(|n| 4 * n * n + 8 * n >= triangles).unwrap()
@@ -65,7 +99,12 @@ pub fn binary_stl(mesh: &Mesh) -> Vec<u8> {
 
 /// A Hilbert curve of 4^order points spanning the saddle's middle 28 mm, in path order.
 pub fn hilbert_points(order: u32) -> Vec<DVec2> {
-    let pattern = conformal::pattern::Pattern::parse(&format!("hilbert:order={order},size=28,center=0,0")).unwrap();
+    hilbert_spec(&format!("hilbert:order={order},size=28,center=0,0"))
+}
+
+/// The one path of a Hilbert curve spec, straight down, in path order.
+pub fn hilbert_spec(spec: &str) -> Vec<DVec2> {
+    let pattern = conformal::pattern::Pattern::parse(spec).unwrap();
     let footprint = conformal::pattern::Footprint { min: DVec2::splat(-15.0), max: DVec2::splat(15.0) };
     let frame = conformal::mesh::Frame::new(glam::DVec3::NEG_Z).unwrap();
     pattern.paths(&footprint, &frame, 0.0).unwrap().remove(0)
@@ -148,6 +187,22 @@ pub fn big_prusa_gcode(bytes: usize) -> Vec<u8> {
     let (head, layers, tail) = (&text[..first], &text[first..end], &text[end..]);
     let copies = bytes.div_ceil(layers.len()).max(1);
     [head, &layers.repeat(copies), tail].concat().into_bytes()
+}
+
+/// Native Embree's rays down through `points` onto the STL at `stl` (bench/embree_rays.cpp, which
+/// bench/run builds and names in $EMBREE_RAYS), `width` rays at a time (1, or 16 in coherent
+/// packets), on one core, the median of three runs: rays per second and how many met the mesh.
+/// `None` where it is not built.
+pub fn embree(stl: &std::path::Path, points: &[DVec2], width: u32, dir: &std::path::Path) -> Option<(f64, f64)> {
+    let program = std::env::var("EMBREE_RAYS").ok()?;
+    let points_path = dir.join("embree_points.bin");
+    let bytes: Vec<u8> = points.iter().flat_map(|q| [q.x.to_le_bytes(), q.y.to_le_bytes()]).flatten().collect();
+    std::fs::write(&points_path, bytes).unwrap();
+    let out =
+        std::process::Command::new(program).arg(stl).arg(&points_path).arg("3").arg(width.to_string()).output().ok()?;
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let mut words = text.split_whitespace().map(|w| w.parse::<f64>().ok());
+    words.next().flatten().zip(words.next().flatten())
 }
 
 /// A command's peak resident memory in MB, from GNU time; its stderr if it failed.
