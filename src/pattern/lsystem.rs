@@ -143,6 +143,12 @@ impl LSystem {
     /// The drawn paths, in steps of length 1, starting at the origin heading +X. A move without
     /// drawing, or a `]` that returns the turtle elsewhere, starts a new path.
     pub fn walk(&self) -> Vec<Path2> {
+        self.walk_with(true)
+    }
+
+    /// The walk, with `use_blocks` the expansions that only turn and draw stepped through from
+    /// their [`Block`]s, else symbol by symbol: the same paths, to the bit.
+    fn walk_with(&self, use_blocks: bool) -> Vec<Path2> {
         // Each symbol is read once into its rule and its action: looking its rule up by hashing,
         // for every symbol of a million-step curve, was most of the walk's time.
         let numbered: HashMap<char, usize> = self.rules.keys().enumerate().map(|(i, &c)| (c, i)).collect();
@@ -153,19 +159,94 @@ impl LSystem {
         for (c, &i) in &numbered {
             bodies[i] = read(&self.rules[c]);
         }
+        let compass = Compass::new(self.angle_deg);
+        let blocks = match (use_blocks, compass.parts) {
+            (true, Some(parts)) => Blocks::new(&bodies, self.iterations, parts),
+            _ => Blocks::default(),
+        };
+        // A curve is usually one path: its room is reserved once, rather than copied over as it
+        // doubles (a million-point path is 16 MB).
+        let moves = (self.cost().moves as usize).min(MAX_POINTS);
+        let mut path = Vec::with_capacity(moves + 1);
+        crate::huge_pages::fault_in_spare(&mut path);
         let mut turtle = Turtle {
             at: DVec2::ZERO,
             heading: Heading::default(),
-            compass: Compass::new(self.angle_deg),
+            compass,
             saved: Vec::new(),
             paths: Vec::new(),
-            path: vec![],
+            path,
         };
         for symbol in read(&self.axiom) {
-            expand(&bodies, symbol, self.iterations, &mut turtle);
+            expand(&bodies, &blocks, symbol, self.iterations, &mut turtle);
         }
         turtle.finish_path();
         turtle.paths
+    }
+}
+
+/// What a rule draws at a depth, where its expansion only turns and draws: the heading of each
+/// step and the heading it ends on, both relative to the heading it starts at. The walk then
+/// takes its steps by looking each up at the turtle's heading, rather than reading every symbol
+/// of the expansion again (Hilbert's curve reads about six symbols a step).
+struct Block {
+    steps: Vec<Heading>,
+    end: Heading,
+}
+
+/// The blocks of every rule at every depth whose expansion is one, up to [`Blocks::MOST`] steps:
+/// `at[depth][rule]`.
+#[derive(Default)]
+struct Blocks {
+    at: Vec<Vec<Option<Block>>>,
+}
+
+impl Blocks {
+    /// Blocks of more steps are not kept: a walk steps through a few thousand at a time as
+    /// quickly, and deeper expansions are made of shallower blocks.
+    const MOST: usize = 4096;
+
+    /// Built depth by depth, each block from those of its rule's symbols one depth down; `parts`
+    /// turns make the circle.
+    fn new(bodies: &[Vec<Symbol>], iterations: u32, parts: i64) -> Self {
+        let mut at: Vec<Vec<Option<Block>>> = vec![Vec::new()];
+        for depth in 1..=iterations as usize {
+            let level = bodies
+                .iter()
+                .map(|body| {
+                    let mut block = Block { steps: Vec::new(), end: Heading::default() };
+                    for symbol in body {
+                        match symbol.rule {
+                            Some(rule) if depth > 1 => {
+                                let inner = at[depth - 1][rule].as_ref()?;
+                                if block.steps.len() + inner.steps.len() > Self::MOST {
+                                    return None;
+                                }
+                                block.steps.extend(inner.steps.iter().map(|&h| block.end.then(h, parts)));
+                                block.end = block.end.then(inner.end, parts);
+                            }
+                            _ => match symbol.act {
+                                Act::Turn(by) => {
+                                    block.end =
+                                        block.end.then(Heading { turns: by.rem_euclid(parts), about: false }, parts)
+                                }
+                                Act::About => block.end.about = !block.end.about,
+                                Act::Draw if block.steps.len() < Self::MOST => block.steps.push(block.end),
+                                Act::Nothing => {}
+                                Act::Draw | Act::Save | Act::Restore | Act::Skip => return None,
+                            },
+                        }
+                    }
+                    Some(block)
+                })
+                .collect();
+            at.push(level);
+        }
+        Blocks { at }
+    }
+
+    fn get(&self, depth: u32, rule: usize) -> Option<&Block> {
+        self.at.get(depth as usize)?.get(rule)?.as_ref()
     }
 }
 
@@ -203,9 +284,12 @@ impl Act {
     }
 }
 
-fn expand(bodies: &[Vec<Symbol>], symbol: Symbol, depth: u32, turtle: &mut Turtle) {
+fn expand(bodies: &[Vec<Symbol>], blocks: &Blocks, symbol: Symbol, depth: u32, turtle: &mut Turtle) {
     match symbol.rule {
-        Some(rule) if depth > 0 => bodies[rule].iter().for_each(|&s| expand(bodies, s, depth - 1, turtle)),
+        Some(rule) if depth > 0 => match blocks.get(depth, rule) {
+            Some(block) => turtle.draw(block),
+            None => bodies[rule].iter().for_each(|&s| expand(bodies, blocks, s, depth - 1, turtle)),
+        },
         _ => turtle.act(symbol.act),
     }
 }
@@ -260,6 +344,14 @@ struct Heading {
 }
 
 impl Heading {
+    /// This heading turned further by `by`, as the turtle turns, with `parts` turns a circle;
+    /// both counts below `parts`, as the result is (a division at every step was a third of the
+    /// walk's time).
+    fn then(self, by: Heading, parts: i64) -> Heading {
+        let turns = self.turns + by.turns;
+        Heading { turns: if turns >= parts { turns - parts } else { turns }, about: self.about != by.about }
+    }
+
     fn degrees(self, angle_deg: f64) -> f64 {
         self.turns as f64 * angle_deg + if self.about { 180.0 } else { 0.0 }
     }
@@ -361,8 +453,33 @@ impl Turtle {
         }
     }
 
+    /// The block's steps from where the turtle stands, as its symbols would take them.
+    fn draw(&mut self, block: &Block) {
+        if block.steps.is_empty() {
+            self.heading = self.heading.then(block.end, self.compass.parts.unwrap_or(1));
+            return;
+        }
+        if self.path.is_empty() {
+            self.path.push(self.at);
+        }
+        let parts = self.compass.parts.unwrap_or(1);
+        // Where the turtle stands, kept in a register: stored back at every step, each step
+        // waited on the store of the one before.
+        let (mut at, heading, compass) = (self.at, self.heading, &self.compass);
+        self.path.extend(block.steps.iter().map(|&step| {
+            at += compass.step(heading.then(step, parts));
+            at
+        }));
+        self.at = at;
+        self.heading = self.heading.then(block.end, parts);
+    }
+
     fn finish_path(&mut self) {
-        let path = std::mem::take(&mut self.path);
+        let mut path = std::mem::take(&mut self.path);
+        // The first path's room was reserved for the whole walk: a branching system's is small.
+        if path.capacity() > 2 * path.len() + 1024 {
+            path.shrink_to_fit();
+        }
         if path.len() >= 2 {
             self.paths.push(path);
         }
@@ -391,6 +508,25 @@ mod tests {
             }
             assert!(pts.windows(2).all(|w| w[0].distance(w[1]) == 1.0));
             assert_eq!(LSystem::hilbert(order).cost().moves, (side * side - 1) as f64);
+        }
+    }
+
+    #[test]
+    fn blocks_draw_what_the_symbols_draw() {
+        let systems = [
+            "lsystem:axiom=X,rules=X->-YF+XFX+FY-;Y->+XF-YFY-FX+,angle=90,iterations=9",
+            "lsystem:axiom=F,rules=F->F+F--F+F,angle=60,iterations=7",
+            "lsystem:axiom=FX,rules=X->X+YF+;Y->-FX-Y,angle=90,iterations=14",
+            "lsystem:axiom=F,rules=F->F|F+F-F,angle=45,iterations=6",
+            "lsystem:axiom=X,rules=X->F[+X][-X]FX;F->FF,angle=25.7,iterations=5",
+            "lsystem:axiom=F,rules=F->F+fF-F,angle=72,iterations=6",
+            "lsystem:axiom=F,rules=F->F+F-F,angle=37,iterations=6",
+        ];
+        for text in systems {
+            let system = system(text).unwrap();
+            let (blocked, by_symbol) = (system.walk_with(true), system.walk_with(false));
+            assert!(blocked == by_symbol, "{text}: the paths differ");
+            assert!(!blocked.is_empty(), "{text}");
         }
     }
 

@@ -105,9 +105,8 @@ impl Placement {
         footprint: &Footprint,
         turn_deg: f64,
     ) -> Result<Vec<Path2>, PatternError> {
-        let points = || paths.iter().flatten();
-        let lo = points().fold(DVec2::splat(f64::INFINITY), |m, p| m.min(*p));
-        let hi = points().fold(DVec2::splat(f64::NEG_INFINITY), |m, p| m.max(*p));
+        let (lo, hi) =
+            paths.iter().flatten().fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
         let extent = hi - lo;
         let mid = (lo + hi) * 0.5;
         let factor = if self.keep {
@@ -125,9 +124,11 @@ impl Placement {
         let center = if self.keep { mid } else { self.center.unwrap_or(footprint.center()) };
         let degrees = if self.keep { turn_deg } else { self.rotate_deg + turn_deg };
         let turn = DVec2::from_angle(degrees.to_radians());
-        for p in paths.iter_mut().flatten() {
-            let local = (*p - mid) * factor;
-            *p = center + if degrees == 0.0 { local } else { turn.rotate(local) };
+        // The turn's test out of the loop: a million-point curve is placed in one pass.
+        if degrees == 0.0 {
+            paths.iter_mut().flatten().for_each(|p| *p = center + (*p - mid) * factor);
+        } else {
+            paths.iter_mut().flatten().for_each(|p| *p = center + turn.rotate((*p - mid) * factor));
         }
         Ok(paths)
     }
