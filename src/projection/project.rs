@@ -105,7 +105,8 @@ pub fn project(paths: &[Path2], index: &PlanarIndex, max_segment: f64) -> Result
     let mut projection = Projection { runs: Vec::new(), points: points as usize, missed: 0 };
     // Points are cast a batch at a time on every core (each cast is independent), then strung
     // into runs in order; a batch bounds the memory the casts hold.
-    let mut batch: Vec<DVec2> = Vec::with_capacity(BATCH);
+    // No bigger than the points: a small pattern's casts were mostly this buffer's making.
+    let mut batch: Vec<DVec2> = Vec::with_capacity(BATCH.min(points as usize));
     let mut path_ends: Vec<usize> = Vec::new();
     let mut run: Vec<Hit> = Vec::new();
     for (path, &length) in paths.iter().zip(&lengths) {
