@@ -143,6 +143,10 @@ fn on_klipper_the_pattern_belongs_to_the_object_it_drapes_or_to_its_own() {
     let added: Vec<_> = defines(&over_both).into_iter().filter(|d| !defines(&input).contains(d)).collect();
     assert_eq!(added.len(), 1, "{added:?}");
     assert!(added[0].starts_with("EXCLUDE_OBJECT_DEFINE NAME=conformal_pattern "), "{added:?}");
+    assert!(added[0].ends_with("]]"), "a line of its own: {added:?}");
+    let after = over_both.lines().skip_while(|l| *l != added[0]).nth(1);
+    let input_after = input.lines().skip_while(|l| *l != defines(&input)[1]).nth(1);
+    assert_eq!(after, input_after, "the line after the defines is the file's own, whole");
     let last_define = over_both.find(&defines(&input)[1]).unwrap();
     assert!(over_both.find(&added[0]).unwrap() > last_define, "defined after the file's own");
     let owners = objects_around(&block_of(&over_both), "G1 X");

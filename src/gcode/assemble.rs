@@ -206,7 +206,8 @@ pub fn combine(
     splices.push(Splice { range: mandrel.insertion..mandrel.insertion, bytes: block.into_bytes() });
     if let (Some((_, Some(define))), Some(at)) = (&object, mandrel.klipper_defines_end) {
         let eol = String::from_utf8_lossy(&mandrel.eol);
-        splices.push(Splice { range: at..at, bytes: format!("{eol}{define}").into_bytes() });
+        // After the last define's line, ending included.
+        splices.push(Splice { range: at..at, bytes: format!("{define}{eol}").into_bytes() });
     }
     if let Some((at, line)) = switch.and_then(|s| s.preheat.as_ref()) {
         let eol = String::from_utf8_lossy(&mandrel.eol);

@@ -22,7 +22,11 @@ fn once(target: &Path, make: impl FnOnce(&Path)) -> PathBuf {
         let name = target.file_name().unwrap().to_string_lossy();
         let partial = target.with_file_name(format!("partial-{}-{call}-{name}", std::process::id()));
         make(&partial);
-        std::fs::rename(&partial, target).unwrap();
+        // The first made wins: a test that has read it never sees it replaced by another's.
+        match std::fs::hard_link(&partial, target) {
+            Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => panic!("{}: {e}", target.display()),
+            _ => std::fs::remove_file(&partial).unwrap(),
+        }
     }
     target.to_path_buf()
 }
