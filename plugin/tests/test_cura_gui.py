@@ -11,6 +11,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 import unittest
 
 import cura_harness
@@ -89,21 +90,34 @@ class InstallSliceSave(unittest.TestCase):
     @classmethod
     def launch(cls, x, plan):
         """Cura with the plan, as a user starts it; again if it dies at start-up, as it sometimes
-        does in pyserial's import (USBPrinting)."""
+        does in pyserial's import (USBPrinting). Once the driver has written its result, Cura's
+        own shutdown gets 20 s and is then ended: it sometimes never returns."""
         plan = dict(plan, result=os.path.join(cls.folder, plan["do"] + ".json"))
         with open(os.path.join(cls.folder, "plan.json"), "w") as f:
             json.dump(plan, f)
         env = {"HOME": cls.home, "DISPLAY": x.display, "QT_QPA_PLATFORM": "offscreen", "LANG": "C.UTF-8",
                "PATH": DESKTOP_PATH, "CONFORMAL_GUI_PLAN": os.path.join(cls.folder, "plan.json")}
+        log = os.path.join(cls.folder, plan["do"] + ".log")
         for attempt in range(3):
-            done = subprocess.run(["/usr/bin/cura"], env=env, capture_output=True, timeout=240)
+            with open(log, "wb") as out:
+                cura = subprocess.Popen(["/usr/bin/cura"], env=env, stdout=out, stderr=subprocess.STDOUT)
+                deadline = time.monotonic() + 180
+                while cura.poll() is None and not os.path.exists(plan["result"]) and time.monotonic() < deadline:
+                    time.sleep(0.2)
+                try:
+                    cura.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    cura.kill()
+                    cura.wait()
             if os.path.exists(plan["result"]):
                 with open(plan["result"]) as f:
                     result = json.load(f)
                 if result.get("error"):
                     raise AssertionError("the GUI driver failed:\n" + result["error"])
                 return result
-        raise AssertionError("Cura ended ({}) without a result:\n{}".format(done.returncode, done.stderr.decode()[-3000:]))
+        with open(log, "rb") as f:
+            tail = f.read()[-3000:].decode(errors="replace")
+        raise AssertionError("Cura ended ({}) without a result:\n{}".format(cura.returncode, tail))
 
     def test_the_package_installs_through_curas_own_install_from_file(self):
         self.assertEqual(shutil.which("conformal", path=DESKTOP_PATH), None, "conformal is on the desktop's PATH")

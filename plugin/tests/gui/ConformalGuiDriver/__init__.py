@@ -100,8 +100,11 @@ class Driver(Extension):
 
     def _finish(self):
         self._timer.stop()
-        with open(self.plan["result"], "w") as f:
+        # Whole or not at all: the test reads it as soon as it is there.
+        partial = self.plan["result"] + ".partial"
+        with open(partial, "w") as f:
             json.dump(self.result, f, indent=1)
+        os.replace(partial, self.plan["result"])
         Application.getInstance().closeApplication()
 
     def _install(self):
