@@ -20,22 +20,6 @@ use std::process::Command;
 use std::time::Instant;
 use support::*;
 
-fn secs(mut f: impl FnMut()) -> f64 {
-    let clock = Instant::now();
-    f();
-    clock.elapsed().as_secs_f64()
-}
-
-fn median_secs(runs: usize, mut f: impl FnMut()) -> f64 {
-    let mut all: Vec<f64> = (0..runs).map(|_| secs(&mut f)).collect();
-    all.sort_by(f64::total_cmp);
-    all[runs / 2]
-}
-
-fn one_core<T: Send>(f: impl FnOnce() -> T + Send) -> T {
-    rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(f)
-}
-
 /// A gentle surface of hills, unlike the saddle's one curve.
 fn hills(x: f64, y: f64) -> f64 {
     10.0 + 2.0 * (x / 6.0).sin() * (y / 9.0).cos() + 0.5 * (x / 2.3 + y / 3.1).sin()

@@ -17,27 +17,6 @@ use std::process::Command;
 use std::time::Instant;
 use support::*;
 
-/// How long one call of `f` takes, in seconds.
-fn secs(mut f: impl FnMut()) -> f64 {
-    let clock = Instant::now();
-    f();
-    clock.elapsed().as_secs_f64()
-}
-
-/// The middle of `values`, which it sorts.
-fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    values[values.len() / 2]
-}
-
-fn median_secs(runs: usize, mut f: impl FnMut()) -> f64 {
-    median(&mut (0..runs).map(|_| secs(&mut f)).collect::<Vec<_>>())
-}
-
-fn one_core<T: Send>(f: impl FnOnce() -> T + Send) -> T {
-    rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(f)
-}
-
 fn row(figure: &str, measured: String, baseline: String, target: &str) {
     println!("| {figure} | {measured} | {baseline} | {target} |");
 }

@@ -77,6 +77,29 @@ pub fn bunny(width: f64, splits: u32) -> Mesh {
     Mesh { triangles, degenerate_dropped: 0 }
 }
 
+/// How long one call of `f` takes, in seconds.
+pub fn secs(mut f: impl FnMut()) -> f64 {
+    let clock = std::time::Instant::now();
+    f();
+    clock.elapsed().as_secs_f64()
+}
+
+/// The middle of `values`, which it sorts.
+pub fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+/// The median time of `runs` calls of `f`, in seconds.
+pub fn median_secs(runs: usize, mut f: impl FnMut()) -> f64 {
+    median(&mut (0..runs).map(|_| secs(&mut f)).collect::<Vec<_>>())
+}
+
+/// `f` run on a pool of one thread: the figures "on one core".
+pub fn one_core<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(f)
+}
+
 /// The smallest n whose closed saddle has at least `triangles` triangles.
 pub fn closed_side_for(triangles: usize) -> usize {
     (1..).find(|n| 4 * n * n + 8 * n >= triangles).unwrap()
