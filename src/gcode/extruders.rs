@@ -109,22 +109,22 @@ impl Mandrel {
     /// ```
     pub fn tool_count(&self) -> ToolCount {
         let named = 64 - self.tools.seen.leading_zeros() as usize;
+        // Bambu Studio's and OrcaSlicer's `T` picks a filament, of which a nozzle may feed
+        // several (from an AMS), so their filament list counts the tools; PrusaSlicer's lists
+        // have a value for each extruder.
+        let listed = [
+            ("filament_diameter", "its filament_diameter setting"),
+            ("nozzle_diameter", "its nozzle_diameter setting"),
+        ]
+        .into_iter()
+        .find_map(|(key, told_by)| Some((self.settings.get(key)?, told_by)));
         match self.dialect {
             Dialect::Cura if !self.extruder_settings.is_empty() => {
                 ToolCount { count: self.extruder_settings.len(), exact: true, told_by: self.extruder_settings_told_by }
             }
-            // Bambu Studio's and OrcaSlicer's `T` picks a filament, of which a nozzle may feed
-            // several (from an AMS); PrusaSlicer's lists have a value for each extruder.
-            Dialect::PrusaSlicer if self.settings.contains_key("filament_diameter") => ToolCount {
-                count: self.settings["filament_diameter"].split(',').count(),
-                exact: true,
-                told_by: "its filament_diameter setting",
-            },
-            Dialect::PrusaSlicer if self.settings.contains_key("nozzle_diameter") => ToolCount {
-                count: self.settings["nozzle_diameter"].split(',').count(),
-                exact: true,
-                told_by: "its nozzle_diameter setting",
-            },
+            Dialect::PrusaSlicer if let Some((list, told_by)) = listed => {
+                ToolCount { count: list.split(',').count(), exact: true, told_by }
+            }
             Dialect::Cura if named > 0 => ToolCount { count: named.max(2), exact: false, told_by: "its T commands" },
             _ => ToolCount { count: named.max(1), exact: false, told_by: "its T commands and settings" },
         }

@@ -455,14 +455,11 @@ impl Turtle {
 
     /// The block's steps from where the turtle stands, as its symbols would take them.
     fn draw(&mut self, block: &Block) {
-        if block.steps.is_empty() {
-            self.heading = self.heading.then(block.end, self.compass.parts.unwrap_or(1));
-            return;
-        }
-        if self.path.is_empty() {
+        // Blocks are made only where the compass has its tables.
+        let parts = self.compass.parts.unwrap_or(1);
+        if !block.steps.is_empty() && self.path.is_empty() {
             self.path.push(self.at);
         }
-        let parts = self.compass.parts.unwrap_or(1);
         // Where the turtle stands, kept in a register: stored back at every step, each step
         // waited on the store of the one before.
         let (mut at, heading, compass) = (self.at, self.heading, &self.compass);
