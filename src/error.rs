@@ -30,12 +30,20 @@ pub enum Error {
         position[0], position[1], position[2], bed.min[0], bed.max[0], bed.min[1], bed.max[1], bed.min[2], bed.max[2], bed.source
     )]
     OutsideBed { position: [f64; 3], bed: Bed },
+    #[error(
+        "the part, placed, spans X{:.3}..{:.3} Y{:.3}..{:.3} Z{:.3}..{:.3}, outside the build volume \
+         {:.1}..{:.1} × {:.1}..{:.1} × {:.1}..{:.1} mm (from {}); check its --offset, or give --bed W,D,H",
+        lo[0], hi[0], lo[1], hi[1], lo[2], hi[2], bed.min[0], bed.max[0], bed.min[1], bed.max[1], bed.min[2], bed.max[2], bed.source
+    )]
+    PartOutsideBed { lo: [f64; 3], hi: [f64; 3], bed: Bed },
     #[error("{0}")]
     Collision(String),
     #[error("G-code {path}: {source}")]
     Tool { path: String, source: crate::gcode::tool_switch::SwitchError },
     #[error(transparent)]
     Frame(#[from] FrameError),
+    #[error(transparent)]
+    Printer(#[from] crate::gcode::printer::PrinterError),
     #[error("{0}")]
     Usage(String),
 }

@@ -14,6 +14,8 @@ pub enum Invocation {
     Filter(FilterArgs),
     Inspect(FilterArgs),
     Project(ProjectArgs),
+    Print(Box<PrintArgs>),
+    Printers(PrinterListArgs),
     Patterns,
 }
 
@@ -30,6 +32,17 @@ pub fn parse(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<Invoc
             args.remove(1);
             args[0] = "conformal inspect".into();
             Invocation::Inspect(FilterArgs::try_parse_from(args)?)
+        }
+        Some("print") => {
+            args.remove(1);
+            args[0] = "conformal print".into();
+            let listing = args.windows(2).any(|w| w[0] == "--printer" && w[1] == "list")
+                || args.iter().any(|a| a == "--printer=list");
+            if listing {
+                Invocation::Printers(PrinterListArgs::try_parse_from(args)?)
+            } else {
+                Invocation::Print(Box::new(PrintArgs::try_parse_from(args)?))
+            }
         }
         Some("patterns") => {
             args.remove(1);
@@ -80,7 +93,7 @@ pub struct Projection {
 #[command(
     name = "conformal",
     version,
-    after_help = "Commands:\n  conformal inspect INPUT --mesh STL [...]          what the filter would do, without doing it\n  conformal patterns                                the patterns, their parameters and defaults\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)"
+    after_help = "Commands:\n  conformal inspect INPUT --mesh STL [...]          what the filter would do, without doing it\n  conformal patterns                                the patterns, their parameters and defaults\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)\n  conformal print --printer NAME --mesh STL ...     a whole print onto a part already on the bed (see `conformal print --help`)"
 )]
 pub struct FilterArgs {
     /// The mandrel's G-code; `-` or nothing reads stdin.
@@ -91,13 +104,43 @@ pub struct FilterArgs {
     /// Defaults come from their SLIC3R_* variables before the file's own.
     #[arg(long)]
     pub in_place: bool,
-    /// Print where the time went, stage by stage, on stderr.
-    #[arg(short, long)]
-    pub verbose: bool,
     /// Write text G-code or binary G-code (.bgcode, as PrusaSlicer writes for Prusa's printers)
     /// [default: INPUT's own].
     #[arg(long, value_enum, value_name = "FORMAT")]
     pub output_format: Option<OutputFormat>,
+    /// How far above the mandrel's printed top (its stair steps, from its own G-code) the first
+    /// layer's nozzle must stay; nearer points are raised [default: half a layer height].
+    #[arg(long, value_name = "MM")]
+    pub min_gap: Option<f64>,
+    /// Make each first-layer segment's bead as tall as the real gap down to the mandrel's printed
+    /// steps (within half and twice a layer height), so steps get filled instead of bridged.
+    #[arg(long)]
+    pub fill_steps: bool,
+    /// That extruder's print temperature, °C [default: the file's for it].
+    #[arg(long, value_name = "CELSIUS")]
+    pub tool_temp: Option<f64>,
+    /// Start heating the --tool extruder this many seconds before the pattern, by the file's own
+    /// elapsed times, as Cura preheats (a line put into the mandrel's layers).
+    #[arg(long, value_name = "SECONDS")]
+    pub preheat: Option<f64>,
+    /// A setting of extruder N, in Cura's names, over the file's (Cura saves only the settings
+    /// changed from the machine's definition): `1:machine_extruder_start_code=T1`. Repeat it.
+    #[arg(long, value_name = "N:KEY=VALUE", value_parser = extruder_setting)]
+    pub extruder_setting: Vec<(u8, String, String)>,
+    /// Height of the first model layer, for placing a mesh printed on a raft [default: the
+    /// G-code's layer_height_0 setting, else the layer height].
+    #[arg(long, value_name = "MM")]
+    pub initial_layer_height: Option<f64>,
+    #[command(flatten)]
+    pub job: JobFlags,
+}
+
+/// What the filter and `print` both ask of the job.
+#[derive(Debug, Args)]
+pub struct JobFlags {
+    /// Print where the time went, stage by stage, on stderr.
+    #[arg(short, long)]
+    pub verbose: bool,
     #[command(flatten)]
     pub projection: Projection,
     /// How many conformal layers to print.
@@ -151,41 +194,18 @@ pub struct FilterArgs {
     /// given (as the patterns list them).
     #[arg(long, value_name = "ORDER", default_value = "nearest", value_parser = str::parse::<PathOrder>)]
     pub order: PathOrder,
-    /// How far above the mandrel's printed top (its stair steps, from its own G-code) the first
-    /// layer's nozzle must stay; nearer points are raised [default: half a layer height].
-    #[arg(long, value_name = "MM")]
-    pub min_gap: Option<f64>,
-    /// Make each first-layer segment's bead as tall as the real gap down to the mandrel's printed
-    /// steps (within half and twice a layer height), so steps get filled instead of bridged.
-    #[arg(long)]
-    pub fill_steps: bool,
     /// Print the patterns with this extruder (0 for T0, 1 for T1), switching to it as the mandrel's
     /// slicer switches [default: the extruder the mandrel ends with].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(0..=MAX_TOOL))]
     pub tool: Option<u8>,
-    /// That extruder's print temperature, °C [default: the file's for it].
-    #[arg(long, value_name = "CELSIUS")]
-    pub tool_temp: Option<f64>,
     /// Where a dual head's other nozzle hangs from the printing one's tip, in mm (DZ up): it is
     /// checked against the mandrel like the rest of the head [default: from the file's nozzle
     /// offsets, if it gives them].
     #[arg(long, value_name = "DX,DY,DZ", value_parser = vec3, allow_hyphen_values = true)]
     pub idle_nozzle: Option<DVec3>,
-    /// Start heating the --tool extruder this many seconds before the pattern, by the file's own
-    /// elapsed times, as Cura preheats (a line put into the mandrel's layers).
-    #[arg(long, value_name = "SECONDS")]
-    pub preheat: Option<f64>,
-    /// A setting of extruder N, in Cura's names, over the file's (Cura saves only the settings
-    /// changed from the machine's definition): `1:machine_extruder_start_code=T1`. Repeat it.
-    #[arg(long, value_name = "N:KEY=VALUE", value_parser = extruder_setting)]
-    pub extruder_setting: Vec<(u8, String, String)>,
     /// The most plastic the hotend melts, in mm³/s: the printing speed is lowered to stay under it.
     #[arg(long, value_name = "MM3/S", default_value_t = 12.0)]
     pub max_flow: f64,
-    /// Height of the first model layer, for placing a mesh printed on a raft [default: the
-    /// G-code's layer_height_0 setting, else the layer height].
-    #[arg(long, value_name = "MM")]
-    pub initial_layer_height: Option<f64>,
 }
 
 /// Project patterns onto the mesh, in its own coordinates, and write the points as CSV
@@ -196,6 +216,63 @@ pub struct FilterArgs {
 pub struct ProjectArgs {
     #[command(flatten)]
     pub projection: Projection,
+}
+
+/// Print patterns onto a part that is already on the bed (moulded, bought, printed before): a
+/// whole print file, the printer's start code (heating, homing, priming), the pattern's layers as
+/// the filter makes them, then its end code.
+///
+/// The printer comes from its Cura machine definition, as CuraEngine reads it: the definitions'
+/// default values down their inheritance, then --setting, --temp and --bed-temp.
+#[derive(Debug, Parser)]
+#[command(name = "conformal print", version)]
+pub struct PrintArgs {
+    /// The printer: a Cura machine definition's id (creality_ender3) or file (.def.json);
+    /// `--printer list` names the ones found.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub printer: String,
+    #[command(flatten)]
+    pub definitions: Definitions,
+    /// A setting of the printer's, in Cura's names, over its definition's, as CuraEngine's
+    /// `-s KEY=VALUE`. Repeat it.
+    #[arg(long, value_name = "KEY=VALUE", value_parser = setting)]
+    pub setting: Vec<(String, String)>,
+    /// The nozzle's temperature, °C [default: the definition's material_print_temperature_layer_0].
+    #[arg(long, value_name = "CELSIUS")]
+    pub temp: Option<f64>,
+    /// The bed's temperature, °C [default: the definition's material_bed_temperature_layer_0].
+    #[arg(long, value_name = "CELSIUS")]
+    pub bed_temp: Option<f64>,
+    #[command(flatten)]
+    pub job: JobFlags,
+}
+
+/// Where Cura's definitions are looked for.
+#[derive(Debug, Args)]
+pub struct Definitions {
+    /// A folder of Cura definitions (machines and their extruders), looked in before the
+    /// default ones: CURA_ENGINE_SEARCH_PATH's folders, else /usr/share/cura/resources/definitions
+    /// and extruders (Debian's cura). Repeat it.
+    #[arg(long, value_name = "DIR")]
+    pub definitions: Vec<PathBuf>,
+}
+
+/// `conformal print --printer list`: the printers whose definitions are found.
+#[derive(Debug, Parser)]
+#[command(name = "conformal print", version)]
+pub struct PrinterListArgs {
+    #[arg(long, value_name = "list")]
+    pub printer: String,
+    #[command(flatten)]
+    pub definitions: Definitions,
+}
+
+/// `KEY=VALUE`, a printer's setting.
+fn setting(text: &str) -> Result<(String, String), String> {
+    match text.split_once('=') {
+        Some((key, value)) if !key.trim().is_empty() => Ok((key.trim().to_string(), value.to_string())),
+        _ => Err(format!("expected KEY=VALUE, one of the printer's settings in Cura's names, not `{text}`")),
+    }
 }
 
 /// `--output-format`.
@@ -224,11 +301,30 @@ impl FilterArgs {
     /// The job's options: the flags, then PrusaSlicer's `SLIC3R_*` environment for its
     /// post-processing scripts (the file's own figures come after both, in the library).
     pub fn options(&self, on_collision: OnCollision) -> Options {
-        let env = super::slic3r_env::defaults(self.tool.unwrap_or(0));
+        let env = super::slic3r_env::defaults(self.job.tool.unwrap_or(0));
+        let job = self.job.options(super::inputs::display(self.input.as_deref()), on_collision);
+        Options {
+            layer_height: job.layer_height.or(env.layer_height),
+            line_width: job.line_width.or(env.line_width),
+            filament_diameter: job.filament_diameter.or(env.filament_diameter),
+            initial_layer_height: self.initial_layer_height.or(env.initial_layer_height),
+            min_gap: self.min_gap,
+            fill_steps: self.fill_steps,
+            tool_temp: self.tool_temp,
+            preheat_s: self.preheat,
+            extruder_settings: self.extruder_setting.clone(),
+            ..job
+        }
+    }
+}
+
+impl JobFlags {
+    /// The options these flags give, the G-code's name for messages being `gcode`.
+    pub fn options(&self, gcode: String, on_collision: OnCollision) -> Options {
         let p = &self.projection;
         Options {
             names: InputNames {
-                gcode: super::inputs::display(self.input.as_deref()),
+                gcode,
                 mesh: p.mesh.display().to_string(),
                 report: p.report.as_ref().map(|r| r.display().to_string()),
             },
@@ -246,10 +342,9 @@ impl FilterArgs {
                 OnCollision::Warn => crate::OnCollision::Warn,
             },
             bed: self.bed,
-            layer_height: self.layer_height.or(env.layer_height),
-            line_width: self.line_width.or(env.line_width),
-            filament_diameter: self.filament_diameter.or(env.filament_diameter),
-            initial_layer_height: self.initial_layer_height.or(env.initial_layer_height),
+            layer_height: self.layer_height,
+            line_width: self.line_width,
+            filament_diameter: self.filament_diameter,
             speed: self.speed,
             max_flow: self.max_flow,
             layer_strategy: self.layer_strategy,
@@ -258,13 +353,9 @@ impl FilterArgs {
                 StackMode::Normal => crate::StackMode::Normal,
             },
             order: self.order,
-            min_gap: self.min_gap,
-            fill_steps: self.fill_steps,
             tool: self.tool,
-            tool_temp: self.tool_temp,
             idle_nozzle: self.idle_nozzle,
-            preheat_s: self.preheat,
-            extruder_settings: self.extruder_setting.clone(),
+            ..Options::default()
         }
     }
 }

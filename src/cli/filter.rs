@@ -1,6 +1,6 @@
 //! The filter: mandrel G-code in, mandrel plus conformal layers out.
 
-use super::args::{FilterArgs, OnCollision, OutputFormat};
+use super::args::{FilterArgs, JobFlags, OnCollision, OutputFormat};
 use super::copy_ahead::{self, LayersAhead};
 use super::inputs::{Bytes, display, parse_patterns, read_gcode, read_mesh};
 use super::output::{PendingFile, write_output};
@@ -22,13 +22,13 @@ pub struct Prepared {
 }
 
 pub fn run(args: &FilterArgs) -> Result<(), Error> {
-    let target = match (args.in_place, args.input.as_deref(), args.projection.output.as_deref()) {
+    let target = match (args.in_place, args.input.as_deref(), args.job.projection.output.as_deref()) {
         (false, _, output) => output,
         (true, Some(input), None) if input != Path::new("-") => Some(input),
         (true, _, Some(_)) => return Err(Error::Usage("--in-place rewrites INPUT, so it takes no --output".into())),
         (true, _, None) => return Err(Error::Usage("--in-place needs the G-code file to rewrite as INPUT".into())),
     };
-    if args.projection.pattern.is_empty() {
+    if args.job.projection.pattern.is_empty() {
         return Err(Error::Usage("give at least one --pattern SPEC (`conformal patterns` lists them)".into()));
     }
     let started = Instant::now();
@@ -55,11 +55,11 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         Some((mut pending, input)) => {
             let replaces = pending.replaces_a_file();
             let ahead = LayersAhead::new(pending.file(), replaces);
-            let job = prepare(args, args.on_collision, &|file, range| ahead.pass(file, range))?;
+            let job = prepare(args, args.job.on_collision, &|file, range| ahead.pass(file, range))?;
             let in_place = ahead.in_place();
             (job, Some((pending, input, in_place)), Laps::start())
         }
-        None => (prepare(args, args.on_collision, &|_, _| {})?, None, Laps::start()),
+        None => (prepare(args, args.job.on_collision, &|_, _| {})?, None, Laps::start()),
     };
     let Prepared { file, binary, mut job } = job;
     let combined = job.combined().expect("patterns were given");
@@ -91,10 +91,10 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     laps.lap(&mut t.write_s);
     written?;
     t.total_s = started.elapsed().as_secs_f64();
-    if args.verbose {
+    if args.job.verbose {
         eprintln!("conformal: {}", t.line());
     }
-    if let Some(path) = &args.projection.report {
+    if let Some(path) = &args.job.projection.report {
         write_output(Some(path), |w| w.write_all(job.report().to_json().as_bytes()))?;
     }
     Ok(())
@@ -117,7 +117,7 @@ pub fn prepare(
     pass: &(dyn Fn(&[u8], std::ops::Range<usize>) + Sync),
 ) -> Result<Prepared, Error> {
     let started = Instant::now();
-    let p = &args.projection;
+    let p = &args.job.projection;
     let patterns = parse_patterns(&p.pattern)?;
     Frame::new(p.direction)?;
     let input = args.input.as_deref();
@@ -142,6 +142,14 @@ pub fn prepare(
     let mut job = Job::new_passing(&file, &mesh, &patterns, &options, &|range| pass(&file, range))?;
     job.report_mut().timings.read_mesh_s = read_mesh_s;
     job.report_mut().timings.read_gcode_s += decode_s;
+    let job = tell(job, &args.job, started)?;
+    Ok(Prepared { file, binary: gcode.binary, job })
+}
+
+/// Prints the job's warnings, draws the preview if asked, and refuses a refused job once its
+/// report is written.
+pub fn tell(mut job: Job, args: &JobFlags, started: Instant) -> Result<Job, Error> {
+    let p = &args.projection;
     for warning in job.warnings().iter().filter(|w| args.verbose || !w.is_detail()) {
         eprintln!("conformal: {}: {warning}", warning.kind());
     }
@@ -161,5 +169,5 @@ pub fn prepare(
         }
         return Err(refusal);
     }
-    Ok(Prepared { file, binary: gcode.binary, job })
+    Ok(job)
 }

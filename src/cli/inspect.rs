@@ -10,11 +10,11 @@ use crate::job::report::MandrelReport;
 use std::fmt::Write as _;
 
 pub fn run(args: &FilterArgs) -> Result<(), Error> {
-    if args.in_place || args.projection.output.is_some() {
+    if args.in_place || args.job.projection.output.is_some() {
         return Err(Error::Usage("inspect writes no G-code: it takes neither --in-place nor --output".into()));
     }
     // Inspecting is for finding problems: collisions are reported, not refused (unless skipped).
-    let mode = if args.on_collision == OnCollision::Skip { OnCollision::Skip } else { OnCollision::Warn };
+    let mode = if args.job.on_collision == OnCollision::Skip { OnCollision::Skip } else { OnCollision::Warn };
     let prepared = prepare(args, mode, &|_, _| {})?;
     let job = &prepared.job;
     let (r, m) = (job.report(), job.mandrel());
@@ -54,7 +54,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         "mesh",
         format!(
             "{}: {} triangles ({} degenerate left out)",
-            args.projection.mesh.display(),
+            args.job.projection.mesh.display(),
             r.triangles,
             r.degenerate_triangles
         ),
@@ -112,7 +112,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             ),
         );
     }
-    if let Some(path) = &args.projection.report {
+    if let Some(path) = &args.job.projection.report {
         write_output(Some(path), |w| w.write_all(r.to_json().as_bytes()))?;
     }
     write_output(None, |w| w.write_all(out.as_bytes()))

@@ -8,6 +8,7 @@ mod inputs;
 mod inspect;
 mod output;
 mod preview;
+mod print;
 mod project;
 mod slic3r_env;
 
@@ -34,6 +35,8 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<(), Fai
         args::Invocation::Project(args) => project::run(&args),
         args::Invocation::Filter(args) => filter::run(&args),
         args::Invocation::Inspect(args) => inspect::run(&args),
+        args::Invocation::Print(args) => print::run(&args),
+        args::Invocation::Printers(args) => print::list(&args),
         args::Invocation::Patterns => {
             output::write_output(None, |w| w.write_all(crate::pattern::catalog::listing().as_bytes()))
         }

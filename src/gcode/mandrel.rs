@@ -252,6 +252,32 @@ impl Mandrel {
         Self::read_as(file, true, &pieces::seams(file), pass).map(|(mandrel, _)| mandrel)
     }
 
+    /// A print file's frame as a mandrel with nothing printed: the printer's start code before
+    /// `insertion`, where the new layers go, numbered from 0, and its end code after. Every line
+    /// is run, so the machine stands at `insertion` as the start code leaves it.
+    ///
+    /// ```
+    /// let frame = b";FLAVOR:Marlin\nG28\nG1 X5 Y20 Z0.3 F5000\nG92 E0\n;LAYER_COUNT:0\nM84\n";
+    /// let insertion = frame.windows(5).position(|w| w == b"M84\n").unwrap();
+    /// let mandrel = conformal::gcode::Mandrel::read_frame(frame, insertion).unwrap();
+    /// assert_eq!((mandrel.last_layer, mandrel.layers, mandrel.insertion), (-1, 0, insertion));
+    /// assert_eq!(mandrel.state.position, glam::DVec3::new(5.0, 20.0, 0.3));
+    /// ```
+    pub fn read_frame(file: &[u8], insertion: usize) -> Result<Self, GcodeError> {
+        let insertion = insertion.min(file.len());
+        let mut reader = Reader { walls_in_full: true, ..Reader::default() };
+        let start = scan::text_start(file);
+        reader.read(file, start..insertion, false);
+        let eol = match file[..insertion].iter().rposition(|&b| b == b'\n') {
+            Some(at) if at > 0 && file[at - 1] == b'\r' => b"\r\n".to_vec(),
+            _ => b"\n".to_vec(),
+        };
+        reader.last_layer = Some(-1);
+        reader.layer_end_at(insertion, eol, 0.0);
+        reader.read(file, insertion..file.len(), false);
+        reader.finish(file.len())
+    }
+
     /// The mandrel, and how many of the pieces that start at `seams` were read on their own and
     /// joined on (rather than read again once the guess they started from proved wrong). `skim`
     /// false runs every line in full, in one pass: the reference the fast paths are tested against.

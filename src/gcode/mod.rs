@@ -9,6 +9,7 @@ pub mod extruders;
 pub mod klipper;
 pub mod machine;
 pub mod mandrel;
+pub mod printer;
 pub mod placement;
 mod plain_move;
 mod plain_run;

@@ -7,6 +7,7 @@
 mod cast;
 mod clearance;
 mod collisions;
+mod on_part;
 mod options;
 mod place;
 mod points;
@@ -131,10 +132,21 @@ impl Job {
         options: &Options,
         pass: &(dyn Fn(Range<usize>) + Sync),
     ) -> Result<Job, Error> {
+        Self::work(gcode, || Mandrel::read_passing(gcode, pass), mesh, patterns, options)
+    }
+
+    /// The job on `gcode`, whose mandrel `read` reads while the mesh is indexed.
+    fn work(
+        gcode: &[u8],
+        read: impl FnOnce() -> Result<Mandrel, crate::gcode::GcodeError> + Send,
+        mesh: &Mesh,
+        patterns: &[Pattern],
+        options: &Options,
+    ) -> Result<Job, Error> {
         let started = Instant::now();
         let frame = Frame::new(options.direction)?;
         let mut timings = Timings::default();
-        let (mut mandrel, (index, vertical)) = read_and_index(gcode, mesh, frame, options, pass, &mut timings)?;
+        let (mut mandrel, (index, vertical)) = read_and_index(read, mesh, frame, options, &mut timings)?;
         mandrel.take_extruder_settings(&options.extruder_settings);
         let mut laps = Laps::start();
         let print = Print::settle(options, &mandrel)?;
@@ -435,18 +447,17 @@ pub struct Scene<'a> {
 /// share out the G-code's pieces and the index's work: from a thread of its own, a small mesh's
 /// index waited behind the pieces. Errors are told G-code first.
 fn read_and_index(
-    gcode: &[u8],
+    read: impl FnOnce() -> Result<Mandrel, crate::gcode::GcodeError> + Send,
     mesh: &Mesh,
     frame: Frame,
     options: &Options,
-    pass: &(dyn Fn(Range<usize>) + Sync),
     timings: &mut Timings,
 ) -> Result<(Mandrel, (PlanarIndex, Option<PlanarIndex>)), Error> {
     let mut read_s = 0.0;
     // The index's clock starts before its job does, so that the wait for a core is counted.
     let laps = Laps::start();
     let (mandrel, (indexes, build_s)) = rayon::join(
-        || Timings::time(&mut read_s, || Mandrel::read_passing(gcode, pass)),
+        || Timings::time(&mut read_s, read),
         move || {
             let (mut laps, mut build_s) = (laps, 0.0);
             let vertical = Frame::new(HEAD_AXIS_DOWN).expect("a unit axis");

@@ -56,7 +56,11 @@ impl Mandrel {
         let size = ["machine_width", "machine_depth", "machine_height"].map(|k| self.setting(k));
         if let [Some(w), Some(d), Some(h)] = size {
             let centred = self.settings.get("machine_center_is_zero").is_some_and(|v| v == "True" || v == "true");
-            return Some(Bed::new([w, d, h], centred, "the G-code's machine settings"));
+            let source = match self.extruder_settings_told_by {
+                crate::gcode::printer::TOLD_BY => "the printer's definition",
+                _ => "the G-code's machine settings",
+            };
+            return Some(Bed::new([w, d, h], centred, source));
         }
         let name = self.target_machine.as_deref()?;
         let (_, size) = GRIFFIN_MACHINES.iter().find(|(n, _)| *n == name)?;

@@ -1,0 +1,167 @@
+//! `conformal print`: a whole print file onto a part already on the bed, its printer from a
+//! Cura machine definition.
+
+use super::args::{Definitions, PrintArgs, PrinterListArgs};
+use super::filter::tell;
+use super::inputs::{parse_patterns, read_mesh};
+use super::output::write_output;
+use crate::gcode::printer::{Definition, Listing, Printer, frame::Clock, listing};
+use crate::mesh::Frame;
+use crate::{Error, Job};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Debian's cura package puts them here.
+const DEBIAN_DEFINITIONS: [&str; 2] = ["/usr/share/cura/resources/definitions", "/usr/share/cura/resources/extruders"];
+
+/// The folders to look in: the user's, then CURA_ENGINE_SEARCH_PATH's (as CuraEngine looks), else
+/// Debian's.
+fn folders(args: &Definitions) -> Vec<PathBuf> {
+    let mut folders = args.definitions.clone();
+    match std::env::var_os("CURA_ENGINE_SEARCH_PATH").filter(|v| !v.is_empty()) {
+        Some(path) => folders.extend(std::env::split_paths(&path)),
+        None => folders.extend(DEBIAN_DEFINITIONS.iter().map(PathBuf::from)),
+    }
+    folders
+}
+
+/// Definition `id`'s file, from the first of `folders` that has it (an unreadable one counts, and
+/// says so when it is parsed).
+fn find(folders: &[PathBuf], id: &str) -> Option<Definition> {
+    let path = folders.iter().map(|f| f.join(format!("{id}.def.json"))).find(|p| p.is_file())?;
+    let origin = path.display().to_string();
+    Some(match std::fs::read_to_string(&path) {
+        Ok(text) => Definition { origin, text },
+        Err(e) => Definition { origin: format!("{origin} ({e})"), text: String::new() },
+    })
+}
+
+/// Every machine Cura offers in `folders`, by name; the first folder's where two have an id.
+fn machines(folders: &[PathBuf]) -> Vec<Listing> {
+    let mut seen = std::collections::BTreeMap::new();
+    for folder in folders {
+        let Ok(entries) = std::fs::read_dir(folder) else { continue };
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let Some(id) = name.strip_suffix(".def.json") else { continue };
+            if seen.contains_key(id) {
+                continue;
+            }
+            let text = std::fs::read_to_string(entry.path()).unwrap_or_default();
+            seen.insert(id.to_string(), listing(id, &text));
+        }
+    }
+    let mut list: Vec<Listing> = seen.into_values().flatten().collect();
+    list.sort_by(|a, b| a.name.to_lowercase().cmp(&b.name.to_lowercase()).then(a.id.cmp(&b.id)));
+    list
+}
+
+/// `--printer list`.
+pub fn list(args: &PrinterListArgs) -> Result<(), Error> {
+    if args.printer != "list" {
+        return Err(Error::Usage("--printer list takes no other flags but --definitions".into()));
+    }
+    let folders = folders(&args.definitions);
+    let list = machines(&folders);
+    if list.is_empty() {
+        return Err(Error::Usage(format!("no Cura machine definitions in {}", shown(&folders))));
+    }
+    let width = list.iter().map(|l| l.id.len()).max().unwrap_or(0);
+    let text: String = list.iter().map(|l| format!("{:width$}  {}\n", l.id, l.name)).collect();
+    write_output(None, |w| w.write_all(text.as_bytes()))
+}
+
+fn shown(folders: &[PathBuf]) -> String {
+    folders.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
+}
+
+/// The printer `--printer` names: a definition's file, or an id in the folders.
+fn printer(name: &str, args: &Definitions) -> Result<Printer, Error> {
+    let mut folders = folders(args);
+    let file = Path::new(name);
+    let id = if name.ends_with(".json") || name.contains(std::path::MAIN_SEPARATOR) {
+        if !file.is_file() {
+            return Err(Error::Io { path: name.to_string(), source: std::io::ErrorKind::NotFound.into() });
+        }
+        // Its parents may sit beside it, as a user's own machine's do in Cura's folder.
+        folders.insert(0, file.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf));
+        let file_name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        file_name.strip_suffix(".def.json").unwrap_or(&file_name).to_string()
+    } else {
+        name.to_string()
+    };
+    if find(&folders, &id).is_none() {
+        let near: Vec<String> =
+            machines(&folders).into_iter().filter(|l| l.id.contains(&id.to_lowercase())).map(|l| l.id).take(8).collect();
+        let hint = match near.is_empty() {
+            true => "`conformal print --printer list` names those found".to_string(),
+            false => format!("did you mean {}?", near.join(", ")),
+        };
+        return Err(Error::Usage(format!("no printer `{id}` in {}: {hint}", shown(&folders))));
+    }
+    Ok(Printer::from_cura(&id, &|id| find(&folders, id))?)
+}
+
+/// The clock's figures for `{time}`, `{date}` and `{day}`, in UTC.
+fn clock() -> Clock {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
+    let (days, of_day) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Days to a civil date (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    let weekday = ["Thu", "Fri", "Sat", "Sun", "Mon", "Tue", "Wed"][days.rem_euclid(7) as usize];
+    Clock {
+        time: format!("{:02}:{:02}:{:02}", of_day / 3600, of_day / 60 % 60, of_day % 60),
+        date: format!("{day:02}-{month:02}-{year}"),
+        day: weekday.to_string(),
+    }
+}
+
+pub fn run(args: &PrintArgs) -> Result<(), Error> {
+    let started = Instant::now();
+    let p = &args.job.projection;
+    let patterns = parse_patterns(&p.pattern)?;
+    if patterns.is_empty() {
+        return Err(Error::Usage("give at least one --pattern SPEC (`conformal patterns` lists them)".into()));
+    }
+    Frame::new(p.direction)?;
+    let mut printer = printer(&args.printer, &args.definitions)?;
+    let tool = args.job.tool.unwrap_or(0);
+    for (key, value) in &args.setting {
+        printer.set(key, value);
+    }
+    if let Some(celsius) = args.temp {
+        for key in ["material_print_temperature", "material_print_temperature_layer_0"] {
+            printer.set_for(tool, key, &celsius.to_string())?;
+        }
+    }
+    if let Some(celsius) = args.bed_temp {
+        for key in ["material_bed_temperature", "material_bed_temperature_layer_0"] {
+            printer.set(key, &celsius.to_string());
+        }
+    }
+    if let Some(height) = args.job.layer_height {
+        printer.set("layer_height", &height.to_string());
+    }
+    let frame = printer.frame(tool, &clock())?;
+    let mesh = read_mesh(&p.mesh, p.object.as_deref())?;
+    let mut options = args.job.options(format!("printer {}", printer.id), args.job.on_collision);
+    options.mesh_on_bed = mesh.on_bed;
+    options.tool = Some(tool);
+    let job = Job::on_part(&frame, &mesh.mesh, &patterns, &options)?;
+    let job = tell(job, &args.job, started)?;
+    let mut file = Vec::new();
+    job.write_print(&frame, &mut file)?;
+    write_output(p.output.as_deref(), |w| w.write_all(&file))?;
+    if let Some(path) = &p.report {
+        write_output(Some(path), |w| w.write_all(job.report().to_json().as_bytes()))?;
+    }
+    Ok(())
+}
