@@ -91,8 +91,13 @@ fn printer(name: &str, args: &Definitions) -> Result<Printer, Error> {
         name.to_string()
     };
     if find(&folders, &id).is_none() {
-        let near: Vec<String> =
-            machines(&folders).into_iter().filter(|l| l.id.contains(&id.to_lowercase())).map(|l| l.id).take(8).collect();
+        let asked = id.to_lowercase();
+        let near: Vec<String> = machines(&folders)
+            .into_iter()
+            .filter(|l| l.id.contains(&asked) || asked.contains(&l.id) || l.name.to_lowercase().contains(&asked))
+            .map(|l| l.id)
+            .take(8)
+            .collect();
         let hint = match near.is_empty() {
             true => "`conformal print --printer list` names those found".to_string(),
             false => format!("did you mean {}?", near.join(", ")),

@@ -98,8 +98,12 @@ impl Printer {
             text.push_str(line);
             text.push('\n');
         };
-        // CuraEngine's processInitialLayerTemperature: the bed, then the nozzle, unless the start
-        // code sets them itself.
+        // CuraEngine's processInitialLayerTemperature: the starting extruder named on a machine
+        // of several (or in RepRap's flavour), the bed, then the nozzle, unless the start code
+        // sets them itself.
+        if count > 1 || flavor == "RepRap" {
+            line(&mut text, &format!("T{tool}"));
+        }
         let bed = self.number(None, "material_bed_temperature_layer_0")?;
         if !names_any(&start_code, &BED_TEMPERATURES) && self.flag(None, "machine_heated_bed")? && bed != 0.0 {
             let bed = trimmed(bed, 1);
@@ -114,25 +118,21 @@ impl Printer {
         }
         let first = self.number(t, "material_print_temperature_layer_0")?;
         let print_temperature = if first != 0.0 { first } else { self.number(t, "material_print_temperature")? };
-        // Before the first T, CuraEngine's current extruder is 0.
-        let which = if tool == 0 { String::new() } else { format!(" T{tool}") };
         if !names_any(&start_code, &PRINT_TEMPERATURES) {
             let celsius = trimmed(print_temperature, 1);
-            line(&mut text, &format!("M104{which} S{celsius}"));
+            line(&mut text, &format!("M104 S{celsius}"));
             if self.flag(None, "material_print_temp_wait").unwrap_or(true) {
                 if marlin {
                     line(&mut text, "M105");
                 }
-                line(&mut text, &format!("M109{which} S{celsius}"));
+                line(&mut text, &format!("M109 S{celsius}"));
             }
         }
         line(&mut text, "M82 ;absolute extrusion mode");
         line(&mut text, &expanded("machine_start_gcode", &start_code)?);
-        // CuraEngine's startExtruder: the tool, E zeroed, the extruder's own start code.
+        // CuraEngine's startExtruder, of the extruder it starts with (so no T): E zeroed, the
+        // extruder's own start code.
         let relative = self.flag(None, "relative_extrusion").unwrap_or(false);
-        if tool != 0 {
-            line(&mut text, &format!("T{tool}"));
-        }
         if !relative {
             line(&mut text, "G92 E0");
         }
