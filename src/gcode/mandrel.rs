@@ -258,7 +258,7 @@ impl Mandrel {
     ///
     /// ```
     /// let frame = b";FLAVOR:Marlin\nG28\nG1 X5 Y20 Z0.3 F5000\nG92 E0\n;LAYER_COUNT:0\nM84\n";
-    /// let insertion = frame.windows(5).position(|w| w == b"M84\n").unwrap();
+    /// let insertion = frame.windows(4).position(|w| w == b"M84\n").unwrap();
     /// let mandrel = conformal::gcode::Mandrel::read_frame(frame, insertion).unwrap();
     /// assert_eq!((mandrel.last_layer, mandrel.layers, mandrel.insertion), (-1, 0, insertion));
     /// assert_eq!(mandrel.state.position, glam::DVec3::new(5.0, 20.0, 0.3));

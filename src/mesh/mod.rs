@@ -3,6 +3,7 @@
 
 pub mod frame;
 pub mod index;
+pub mod register;
 pub mod stl;
 pub mod threemf;
 mod triangle;

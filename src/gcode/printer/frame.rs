@@ -62,6 +62,7 @@ impl Printer {
     /// #     "machine_extruder_count": {"default_value": 1}, "machine_gcode_flavor": {"default_value": "RepRap (Marlin/Sprinter)"},
     /// #     "machine_heated_bed": {"default_value": true}, "material_bed_temperature_layer_0": {"default_value": 60},
     /// #     "material_print_temperature_layer_0": {"default_value": 215}, "layer_height": {"default_value": 0.2},
+    /// #     "retraction_enable": {"default_value": false},
     /// #     "machine_start_gcode": {"default_value": "G28"}, "machine_end_gcode": {"default_value": "M84"}}}},
     /// #     "metadata": {"machine_extruder_trains": {"0": "fdmextruder"}}}"#), ("fdmextruder", r#"{"name": "E"}"#)];
     /// # let lookup = |id: &str| files.iter().find(|f| f.0 == id).map(|f| Definition { origin: id.into(), text: f.1.into() });
