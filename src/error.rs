@@ -44,6 +44,8 @@ pub enum Error {
     Frame(#[from] FrameError),
     #[error(transparent)]
     Printer(#[from] crate::gcode::printer::PrinterError),
+    #[error("probes {path}: {source}")]
+    Register { path: String, source: crate::mesh::register::RegisterError },
     #[error("{0}")]
     Usage(String),
 }

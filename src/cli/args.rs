@@ -1,5 +1,6 @@
 use crate::gcode::machine::MAX_TOOL;
 use crate::job::{InputNames, Options};
+use crate::mesh::register::Near;
 use crate::projection::head::Head;
 use crate::projection::{LayerStrategy, PathOrder};
 use clap::{Args, Parser};
@@ -243,6 +244,22 @@ pub struct PrintArgs {
     /// The bed's temperature, °C [default: the definition's material_bed_temperature_layer_0].
     #[arg(long, value_name = "CELSIUS")]
     pub bed_temp: Option<f64>,
+    /// The part's turn about Z, in degrees counter-clockwise seen from above, around the mesh's
+    /// origin, before --offset moves it: a jig's known place.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true, conflicts_with = "register")]
+    pub turn: Option<f64>,
+    /// Find where the part lies from points touched on its top (X,Y,Z in bed coordinates, one a
+    /// line, or the printer's console output of `conformal probe-plan`'s program): the turn and
+    /// the shift that put the mesh's top through them.
+    #[arg(long, value_name = "PROBES.csv", conflicts_with = "offset")]
+    pub register: Option<PathBuf>,
+    /// Roughly where the part is, as its footprint's centre X,Y on the bed and, optionally, its
+    /// turn DEG: tells apart poses the probes fit equally (a part symmetric under a turn).
+    #[arg(long, value_name = "X,Y[,DEG]", value_parser = near, allow_hyphen_values = true)]
+    pub near: Option<Near>,
+    /// The root-mean-square misfit of the probes above which no pose is taken, in mm.
+    #[arg(long, value_name = "MM", default_value_t = 0.1)]
+    pub max_residual: f64,
     #[command(flatten)]
     pub job: JobFlags,
 }
@@ -265,6 +282,20 @@ pub struct PrinterListArgs {
     pub printer: String,
     #[command(flatten)]
     pub definitions: Definitions,
+}
+
+/// `X,Y` or `X,Y,DEG`: where a part is, roughly.
+fn near(text: &str) -> Result<Near, String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|t| t.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+        .collect::<Option<_>>()
+        .ok_or_else(|| format!("expected X,Y or X,Y,DEG in mm and degrees, not `{text}`"))?;
+    match values[..] {
+        [x, y] => Ok(Near { centre: glam::DVec2::new(x, y), turn_deg: None }),
+        [x, y, deg] => Ok(Near { centre: glam::DVec2::new(x, y), turn_deg: Some(deg) }),
+        _ => Err(format!("expected X,Y or X,Y,DEG in mm and degrees, not `{text}`")),
+    }
 }
 
 /// `KEY=VALUE`, a printer's setting.
@@ -327,6 +358,7 @@ impl JobFlags {
                 gcode,
                 mesh: p.mesh.display().to_string(),
                 report: p.report.as_ref().map(|r| r.display().to_string()),
+                ..InputNames::default()
             },
             direction: p.direction,
             max_segment: p.max_segment,

@@ -3,10 +3,12 @@
 
 use super::args::{Definitions, PrintArgs, PrinterListArgs};
 use super::filter::tell;
-use super::inputs::{parse_patterns, read_mesh};
+use super::inputs::{parse_patterns, read_bytes, read_mesh};
 use super::output::write_output;
 use crate::gcode::printer::{Definition, Listing, Printer, frame::Clock, listing};
+use crate::job::OnBed;
 use crate::mesh::Frame;
+use crate::mesh::register::{RegisterOptions, parse_probes};
 use crate::{Error, Job};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -160,7 +162,31 @@ pub fn run(args: &PrintArgs) -> Result<(), Error> {
     let mut options = args.job.options(format!("printer {}", printer.id), args.job.on_collision);
     options.mesh_on_bed = mesh.on_bed;
     options.tool = Some(tool);
-    let job = Job::on_part(&frame, &mesh.mesh, &patterns, &options)?;
+    let placed = match &args.register {
+        Some(path) => {
+            options.names.probes = path.display().to_string();
+            let text = read_bytes(Some(path))?;
+            let text = String::from_utf8_lossy(&text);
+            let probes = parse_probes(&text).map_err(|e| Error::Usage(format!("probes {}: {e}", path.display())))?;
+            OnBed::Probed { probes, fit: RegisterOptions { max_residual_mm: args.max_residual, near: args.near } }
+        }
+        None => OnBed::Turned(args.turn.unwrap_or(0.0)),
+    };
+    let job = Job::on_part(&frame, &mesh.mesh, &patterns, &options, &placed)?;
+    if let Some(fit) = &job.report().registration {
+        let r = job.report();
+        let [x, y, z] = r.offset;
+        eprintln!(
+            "conformal: the part is turned {:.2}° and offset X{x:.3} Y{y:.3} Z{z:.3} (±{:.3} mm, ±{:.2}°); the {} probes fit to {:.3} mm (root mean square), the worst, probe {}, to {:.3} mm",
+            r.turn_deg.unwrap_or(0.0),
+            fit.shift_sd_mm,
+            fit.turn_sd_deg,
+            fit.probes,
+            fit.residual_mm,
+            fit.worst_probe,
+            fit.worst_mm
+        );
+    }
     let job = tell(job, &args.job, started)?;
     let mut file = Vec::new();
     job.write_print(&frame, &mut file)?;

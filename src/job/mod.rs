@@ -16,6 +16,7 @@ pub mod report;
 mod warning;
 
 pub use cast::Caster;
+pub use on_part::OnBed;
 pub use options::{InputNames, OnCollision, Options, StackMode};
 pub use points::Points;
 pub use print::Print;

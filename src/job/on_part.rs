@@ -5,10 +5,22 @@ use super::Job;
 use crate::Error;
 use crate::gcode::mandrel::Bed;
 use crate::gcode::printer::PrintFrame;
-use crate::mesh::Mesh;
+use crate::mesh::register::{RegisterOptions, register};
+use crate::mesh::{Frame, Mesh, PlanarIndex};
+use super::report::{OffsetSource, RegistrationReport};
 use crate::pattern::Pattern;
 use crate::Options;
 use glam::DVec3;
+
+/// Where the part lies on the bed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OnBed {
+    /// At `Options::offset`, turned this many degrees about Z (counter-clockwise from above,
+    /// around the mesh's origin) first: a jig's known place.
+    Turned(f64),
+    /// Where its top goes through these points, touched on it in bed coordinates.
+    Probed { probes: Vec<DVec3>, fit: RegisterOptions },
+}
 
 impl Job {
     /// Works out the pattern's layers on a part placed at `options.offset` (which must be given,
@@ -32,24 +44,73 @@ impl Job {
     /// let mesh = conformal::mesh::read_stl(&std::fs::read(format!("{root}/examples/saddle.stl")).unwrap()).unwrap();
     /// let patterns = [conformal::pattern::Pattern::parse("hilbert:order=3,size=12").unwrap()];
     /// let options = conformal::Options { offset: Some(glam::DVec3::new(117.5, 117.5, 0.0)), ..Default::default() };
-    /// let job = conformal::Job::on_part(&frame, &mesh, &patterns, &options).unwrap();
+    /// let job = conformal::Job::on_part(&frame, &mesh, &patterns, &options, &conformal::job::OnBed::Turned(0.0)).unwrap();
     /// let mut file = Vec::new();
     /// job.write_print(&frame, &mut file).unwrap();
     /// let file = String::from_utf8(file).unwrap();
     /// assert!(file.starts_with(";FLAVOR:Marlin\n;TIME:") && file.contains("\nG28\n") && file.contains("\n;LAYER:0\n"));
     /// assert!(file.ends_with("M84\nM82 ;absolute extrusion mode\nM104 S0\n;End of Gcode\n"));
     /// ```
-    pub fn on_part(frame: &PrintFrame, mesh: &Mesh, patterns: &[Pattern], options: &Options) -> Result<Job, Error> {
-        if options.offset.is_none() && !options.mesh_on_bed {
-            return Err(Error::Usage("a part already on the bed has no walls to find it from: give its --offset".into()));
-        }
+    pub fn on_part(
+        frame: &PrintFrame,
+        mesh: &Mesh,
+        patterns: &[Pattern],
+        options: &Options,
+        placed: &OnBed,
+    ) -> Result<Job, Error> {
         if patterns.is_empty() {
             return Err(Error::Usage("give at least one --pattern SPEC (`conformal patterns` lists them)".into()));
         }
+        let (turn_deg, registration, options) = match placed {
+            OnBed::Turned(deg) => {
+                if options.offset.is_none() && !options.mesh_on_bed {
+                    return Err(Error::Usage(
+                        "a part already on the bed has no walls to find it from: give its --offset, or --register PROBES".into(),
+                    ));
+                }
+                (*deg, None, options.clone())
+            }
+            OnBed::Probed { probes, fit } => {
+                let down = PlanarIndex::build(mesh, Frame::new(DVec3::NEG_Z).expect("a unit axis"));
+                let found = register(&down, probes, fit).map_err(|source| Error::Register { path: options.names.probes.clone(), source })?;
+                let report = RegistrationReport {
+                    probes: probes.len(),
+                    residual_mm: found.residual_mm,
+                    worst_probe: found.worst.0 + 1,
+                    worst_mm: found.worst.1,
+                    misfits_mm: found.misfits.clone(),
+                    shift_sd_mm: found.shift_sd_mm,
+                    turn_sd_deg: found.turn_sd_deg,
+                };
+                let options = Options { offset: Some(found.pose.offset), ..options.clone() };
+                (found.pose.turn_deg, Some(report), options)
+            }
+        };
+        let turned;
+        let mesh = if turn_deg == 0.0 {
+            mesh
+        } else {
+            turned = mesh.turned(turn_deg);
+            &turned
+        };
+        let mut job = Self::placed_on_part(frame, mesh, patterns, &options)?;
+        job.report.turn_deg = Some(turn_deg);
+        if registration.is_some() {
+            job.report.offset_source = OffsetSource::Registered;
+        }
+        job.report.registration = registration;
+        Ok(job)
+    }
+
+    /// The job on the part as `options.offset` places the mesh, checked inside the bed.
+    fn placed_on_part(frame: &PrintFrame, mesh: &Mesh, patterns: &[Pattern], options: &Options) -> Result<Job, Error> {
         let bed = options.bed.map(|size| Bed::new(size.to_array(), false, "--bed")).or(frame.mandrel.bed());
         if let (Some(bed), Some(offset), Some(bounds)) = (bed, options.offset, mesh.bounds()) {
             let (lo, hi) = (bounds.min + offset, bounds.max + offset);
-            if !bed.contains(lo) || !bed.contains(hi) {
+            // A tenth of a millimetre's slack: a fitted height is within the probes' noise of
+            // the bed.
+            let inside = |p: DVec3| (0..3).all(|i| p[i] >= bed.min[i] - 0.1 && p[i] <= bed.max[i] + 0.1);
+            if !inside(lo) || !inside(hi) {
                 return Err(Error::PartOutsideBed { lo: lo.to_array(), hi: hi.to_array(), bed });
             }
         }

@@ -35,11 +35,13 @@ pub struct InputNames {
     pub mesh: String,
     /// Where the caller writes the report, if it does: a refusal points to it for the full list.
     pub report: Option<String>,
+    /// The probes' file, for `print --register`.
+    pub probes: String,
 }
 
 impl Default for InputNames {
     fn default() -> Self {
-        InputNames { gcode: "<G-code>".into(), mesh: "<mesh>".into(), report: None }
+        InputNames { gcode: "<G-code>".into(), mesh: "<mesh>".into(), report: None, probes: "<probes>".into() }
     }
 }
 

@@ -4,6 +4,22 @@ use crate::gcode::{Dialect, Mandrel};
 use crate::projection::Travel;
 use serde::Serialize;
 
+/// How the probes fit the pose registered from them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RegistrationReport {
+    pub probes: usize,
+    /// Root mean square of the probes' heights less the placed top's.
+    pub residual_mm: f64,
+    /// The probe that fits worst, from 1 in the file's order, and by how much.
+    pub worst_probe: usize,
+    pub worst_mm: f64,
+    /// Each probe's height less the placed top's there.
+    pub misfits_mm: Vec<f64>,
+    /// One standard deviation of the pose's shift and turn.
+    pub shift_sd_mm: f64,
+    pub turn_sd_deg: f64,
+}
+
 /// What said where the mesh sits on the bed.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -15,6 +31,8 @@ pub enum OffsetSource {
     /// The mesh's own place: a 3MF's build transforms.
     #[serde(rename = "3mf")]
     ThreeMf,
+    /// Fitted to points probed on the part's top (`print --register`).
+    Registered,
     /// No placement: `project` works in the mesh's own coordinates.
     #[default]
     None,
@@ -26,6 +44,7 @@ impl std::fmt::Display for OffsetSource {
             OffsetSource::Detected => "detected",
             OffsetSource::Given => "given",
             OffsetSource::ThreeMf => "3mf",
+            OffsetSource::Registered => "registered",
             OffsetSource::None => "none",
         })
     }
@@ -81,6 +100,13 @@ pub struct Report {
     pub bed: Option<crate::gcode::mandrel::Bed>,
     pub offset: [f64; 3],
     pub offset_source: OffsetSource,
+    /// The part's turn about Z (degrees, counter-clockwise from above) before the offset, for a
+    /// part already on the bed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub turn_deg: Option<f64>,
+    /// How the probes fit the pose found from them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub registration: Option<RegistrationReport>,
     /// Where the walls put the mesh, when the offset came from elsewhere (a 3MF): how far the
     /// two agree.
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -227,7 +227,7 @@ const TURN_STEP_DEG: f64 = 2.0;
 /// let index = PlanarIndex::build(&mesh, Frame::new(DVec3::NEG_Z).unwrap());
 /// let truth = Pose { turn_deg: 0.0, offset: DVec3::new(100.0, 80.0, 0.0) };
 /// // The dome is round: any turn fits, so the turn is taken from `near`.
-/// let probes: Vec<DVec3> = [(0.0, 0.0), (5.0, 1.0), (-3.0, 4.0), (1.0, -6.0), (-5.0, -2.0), (6.0, 5.0)]
+/// let probes: Vec<DVec3> = [(0.0, 0.0), (3.0, 1.0), (-2.0, 3.0), (1.0, -3.5), (-3.0, -1.0), (2.5, 2.5)]
 ///     .iter()
 ///     .map(|&(x, y)| truth.place(index.first_hit(glam::DVec2::new(x, y)).unwrap().point))
 ///     .collect();
