@@ -17,6 +17,7 @@ pub enum Invocation {
     Project(ProjectArgs),
     Print(Box<PrintArgs>),
     Printers(PrinterListArgs),
+    ProbePlan(ProbePlanArgs),
     Patterns,
 }
 
@@ -44,6 +45,10 @@ pub fn parse(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<Invoc
             } else {
                 Invocation::Print(Box::new(PrintArgs::try_parse_from(args)?))
             }
+        }
+        Some("probe-plan") => {
+            args.remove(1);
+            Invocation::ProbePlan(ProbePlanArgs::try_parse_from(args)?)
         }
         Some("patterns") => {
             args.remove(1);
@@ -94,7 +99,7 @@ pub struct Projection {
 #[command(
     name = "conformal",
     version,
-    after_help = "Commands:\n  conformal inspect INPUT --mesh STL [...]          what the filter would do, without doing it\n  conformal patterns                                the patterns, their parameters and defaults\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)\n  conformal print --printer NAME --mesh STL ...     a whole print onto a part already on the bed (see `conformal print --help`)"
+    after_help = "Commands:\n  conformal inspect INPUT --mesh STL [...]          what the filter would do, without doing it\n  conformal patterns                                the patterns, their parameters and defaults\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)\n  conformal print --printer NAME --mesh STL ...     a whole print onto a part already on the bed (see `conformal print --help`)\n  conformal probe-plan --mesh STL --near X,Y ...    a program that probes the part, for `print --register`"
 )]
 pub struct FilterArgs {
     /// The mandrel's G-code; `-` or nothing reads stdin.
@@ -272,6 +277,57 @@ pub struct Definitions {
     /// and extruders (Debian's cura). Repeat it.
     #[arg(long, value_name = "DIR")]
     pub definitions: Vec<PathBuf>,
+}
+
+/// Write a program that probes a part already on the bed at well-spread points of its top, for
+/// `conformal print --register`: run it on the printer, and its console output is the probes file.
+#[derive(Debug, Parser)]
+#[command(name = "conformal probe-plan", version)]
+pub struct ProbePlanArgs {
+    /// The part's mesh (STL or 3MF).
+    #[arg(long, value_name = "STL|3MF")]
+    pub mesh: PathBuf,
+    /// Roughly where the part stands: its footprint's centre X,Y on the bed, and its turn DEG
+    /// about Z (counter-clockwise from above) if not 0.
+    #[arg(long, value_name = "X,Y[,DEG]", value_parser = near, allow_hyphen_values = true)]
+    pub near: Near,
+    /// The printer, as for `print`: its bed bounds the points, its travel speed the moves.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub printer: String,
+    #[command(flatten)]
+    pub definitions: Definitions,
+    /// The firmware, which decides the probing command: marlin (G30 X Y) or klipper (PROBE).
+    #[arg(long, value_enum, default_value_t = Firmware::Marlin)]
+    pub firmware: Firmware,
+    /// How many points to probe.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub points: usize,
+    /// How far above the part's highest point the head travels between points, mm.
+    #[arg(long, value_name = "MM", default_value_t = 5.0)]
+    pub clearance: f64,
+    /// Where the probe's tip is from the nozzle, mm (Klipper's [probe] x_offset,y_offset; Marlin's
+    /// G30 allows for its own).
+    #[arg(long, value_name = "DX,DY", value_parser = vec2, allow_hyphen_values = true, default_value = "0,0")]
+    pub probe_offset: glam::DVec2,
+    /// Home (G28) first: only with the part off the bed where the probe homes Z at its centre.
+    #[arg(long)]
+    pub home: bool,
+    /// Write here instead of stdout.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+}
+
+/// `--firmware`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Firmware {
+    Marlin,
+    Klipper,
+}
+
+/// Two comma-separated finite numbers.
+fn vec2(text: &str) -> Result<glam::DVec2, String> {
+    let v = vec3(&format!("{text},0"))?;
+    Ok(v.truncate())
 }
 
 /// `conformal print --printer list`: the printers whose definitions are found.

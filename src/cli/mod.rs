@@ -37,6 +37,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<(), Fai
         args::Invocation::Inspect(args) => inspect::run(&args),
         args::Invocation::Print(args) => print::run(&args),
         args::Invocation::Printers(args) => print::list(&args),
+        args::Invocation::ProbePlan(args) => print::probe_plan(&args),
         args::Invocation::Patterns => {
             output::write_output(None, |w| w.write_all(crate::pattern::catalog::listing().as_bytes()))
         }

@@ -1,7 +1,7 @@
 //! `conformal print`: a whole print file onto a part already on the bed, its printer from a
 //! Cura machine definition.
 
-use super::args::{Definitions, PrintArgs, PrinterListArgs};
+use super::args::{Definitions, Firmware, PrintArgs, PrinterListArgs, ProbePlanArgs};
 use super::filter::tell;
 use super::inputs::{parse_patterns, read_bytes, read_mesh};
 use super::output::write_output;
@@ -195,4 +195,36 @@ pub fn run(args: &PrintArgs) -> Result<(), Error> {
         write_output(Some(path), |w| w.write_all(job.report().to_json().as_bytes()))?;
     }
     Ok(())
+}
+
+/// `conformal probe-plan`.
+pub fn probe_plan(args: &ProbePlanArgs) -> Result<(), Error> {
+    use crate::gcode::probe_plan::{self, PlanOptions};
+    let printer = printer(&args.printer, &args.definitions)?;
+    let mesh = read_mesh(&args.mesh, None)?.mesh;
+    let size = ["machine_width", "machine_depth", "machine_height"].map(|k| printer.number(None, k).ok());
+    let centred = printer.flag(None, "machine_center_is_zero").unwrap_or(false);
+    let bed = match size {
+        [Some(w), Some(d), Some(h)] => {
+            let bed = crate::gcode::mandrel::Bed::new([w, d, h], centred, "the printer's definition");
+            Some((bed.min, bed.max))
+        }
+        _ => None,
+    };
+    let options = PlanOptions {
+        near: args.near,
+        points: args.points,
+        clearance: args.clearance,
+        firmware: match args.firmware {
+            Firmware::Marlin => probe_plan::Firmware::Marlin,
+            Firmware::Klipper => probe_plan::Firmware::Klipper,
+        },
+        probe_offset: args.probe_offset,
+        travel_speed: printer.number(None, "speed_travel").unwrap_or(120.0),
+        bed,
+        home: args.home,
+    };
+    let plan = probe_plan::plan(&mesh, &options)
+        .map_err(|e| Error::Usage(format!("mesh {}: {e}", args.mesh.display())))?;
+    write_output(args.output.as_deref(), |w| w.write_all(plan.gcode.as_bytes()))
 }

@@ -10,6 +10,7 @@ pub mod klipper;
 pub mod machine;
 pub mod mandrel;
 pub mod printer;
+pub mod probe_plan;
 pub mod placement;
 mod plain_move;
 mod plain_run;

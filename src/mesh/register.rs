@@ -75,6 +75,8 @@ pub struct Registration {
 pub enum RegisterError {
     #[error("{count} probe(s): a pose has four unknowns (a turn and three shifts), so at least 4 are needed, 8 to 12 for a good fit")]
     TooFew { count: usize },
+    #[error("no pose puts every probe over the part: the probes span {probes_mm:.1} mm, the part's footprint {part_mm:.1} mm across; is it the right part?")]
+    Outside { probes_mm: f64, part_mm: f64 },
     #[error("the probes lie along one line (they stray {spread:.3} mm from it): a turn about it would fit them as well, so spread them over the part's top")]
     Collinear { spread: f64 },
     #[error("no pose of the part puts its top through the probes: the best leaves {residual:.3} mm (root mean square), probe {} off by {worst_mm:.3} mm, above the {bound} mm allowed (--max-residual); is it the right part, or did a probe miss its top?", worst + 1)]
@@ -246,93 +248,143 @@ pub fn register(index: &PlanarIndex, probes: &[DVec3], options: &RegisterOptions
     }
     let (lo, hi) = index.footprint();
     let centre = (lo + hi) * 0.5;
-    let near_turn = options.near.and_then(|n| n.turn_deg);
+    let bound = options.max_residual_mm;
     // Where a pose puts the footprint's centre, and its turn in degrees from −180 to 180.
     let seen = |x: &Params| {
         let turn = (x.turn.to_degrees() + 180.0).rem_euclid(360.0) - 180.0;
         (turn, DMat2::from_angle(x.turn) * centre + x.shift.truncate())
     };
-    let mut fits: Vec<(Params, Vec<f64>, Vec<[f64; 4]>)> = Vec::new();
-    for start in coarse_starts(index, probes, lo, hi, near_turn) {
-        let Some((x, r, rows)) = refine(index, probes, start, near_turn.is_some()) else { continue };
-        let (turn, at) = seen(&x);
-        let rms = (sum_of_squares(&r) / r.len() as f64).sqrt();
-        let same = fits.iter_mut().find(|(f, _, _)| {
-            let (t, a) = seen(f);
-            (a - at).length() < 0.5 && ((t - turn + 180.0).rem_euclid(360.0) - 180.0).abs() < 1.0
-        });
-        match same {
-            Some(other) if (sum_of_squares(&other.1) / other.1.len() as f64).sqrt() > rms => *other = (x, r, rows),
-            Some(_) => {}
-            None => fits.push((x, r, rows)),
-        }
-    }
-    let rms_of = |r: &[f64]| (sum_of_squares(r) / r.len() as f64).sqrt();
-    fits.sort_by(|a, b| rms_of(&a.1).total_cmp(&rms_of(&b.1)));
+    let fits = fit_all(index, probes, lo, hi, None, &seen);
     let Some(best) = fits.first() else {
-        return Err(RegisterError::NoFit { residual: f64::INFINITY, worst: 0, worst_mm: f64::INFINITY, bound: options.max_residual_mm });
+        let span = |a: DVec2, b: DVec2| (b - a).length();
+        let (p_lo, p_hi) = probes.iter().fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(a, b), p| (a.min(p.truncate()), b.max(p.truncate())));
+        return Err(RegisterError::Outside { probes_mm: span(p_lo, p_hi), part_mm: span(lo, hi) });
     };
-    let worst_of = |r: &[f64]| r.iter().enumerate().map(|(i, v)| (i, v.abs())).max_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or((0, 0.0));
-    if rms_of(&best.1) > options.max_residual_mm {
-        let (worst, worst_mm) = worst_of(&best.1);
-        return Err(RegisterError::NoFit { residual: rms_of(&best.1), worst, worst_mm, bound: options.max_residual_mm });
+    if best.rms() > bound {
+        let (worst, worst_mm) = best.worst();
+        return Err(RegisterError::NoFit { residual: best.rms(), worst, worst_mm, bound });
     }
-    let acceptable: Vec<&(Params, Vec<f64>, Vec<[f64; 4]>)> =
-        fits.iter().filter(|f| rms_of(&f.1) <= options.max_residual_mm.max(2.0 * rms_of(&best.1))).collect();
-    let chosen = match (options.near, acceptable.len()) {
-        (_, 1) => acceptable[0],
-        (Some(near), _) => {
-            let distance = |x: &Params| {
-                let (turn, at) = seen(x);
-                let turn_off = near.turn_deg.map_or(0.0, |t| ((turn - t + 180.0).rem_euclid(360.0) - 180.0).abs());
-                (at - near.centre).length() + turn_off
-            };
-            let mut by_nearness = acceptable.clone();
-            by_nearness.sort_by(|a, b| distance(&a.0).total_cmp(&distance(&b.0)));
-            let (first, second) = (by_nearness[0], by_nearness[1]);
-            // `near` must tell them apart: the second no nearer than the first by a clear margin.
-            if distance(&second.0) - distance(&first.0) < 2.0 {
-                return Err(ambiguous(first, second, &seen, &rms_of));
+    let near_turn = options.near.and_then(|n| n.turn_deg);
+    let chosen = if best.spread(false).1 > LOOSE_TURN_DEG {
+        // Turning the part does not move its top under the probes (a round part): the turn is
+        // the one `near` gives, and the fit is for the shift alone.
+        let Some(turn) = near_turn else {
+            let (shift_sd_mm, turn_sd_deg) = best.spread(false);
+            return Err(RegisterError::Loose { shift_sd_mm, turn_sd_deg });
+        };
+        let fixed = fit_all(index, probes, lo, hi, Some(turn), &seen);
+        let near = options.near.map_or(centre, |n| n.centre);
+        let fixed = fixed.into_iter().filter(|f| f.rms() <= bound.max(2.0 * best.rms()));
+        fixed.min_by(|a, b| (seen(&a.x).1 - near).length().total_cmp(&(seen(&b.x).1 - near).length()))
+            .ok_or(RegisterError::Loose { shift_sd_mm: f64::INFINITY, turn_sd_deg: f64::INFINITY })?
+    } else {
+        let acceptable: Vec<&Fit> = fits.iter().filter(|f| f.rms() <= bound.max(2.0 * best.rms())).collect();
+        match (options.near, acceptable.len()) {
+            (_, 1) => acceptable[0].clone(),
+            (Some(near), _) => {
+                let distance = |x: &Params| {
+                    let (turn, at) = seen(x);
+                    let turn_off = near.turn_deg.map_or(0.0, |t| ((turn - t + 180.0).rem_euclid(360.0) - 180.0).abs());
+                    (at - near.centre).length() + turn_off
+                };
+                let mut by_nearness = acceptable.clone();
+                by_nearness.sort_by(|a, b| distance(&a.x).total_cmp(&distance(&b.x)));
+                let (first, second) = (by_nearness[0], by_nearness[1]);
+                // `near` must tell them apart by a clear margin.
+                if distance(&second.x) - distance(&first.x) < 2.0 {
+                    return Err(ambiguous(first, second, &seen));
+                }
+                first.clone()
             }
-            first
+            (None, _) => return Err(ambiguous(acceptable[0], acceptable[1], &seen)),
         }
-        (None, _) => return Err(ambiguous(acceptable[0], acceptable[1], &seen, &rms_of)),
     };
-    let (x, r, rows) = chosen;
-    let rms = rms_of(r);
-    // The pose's spread: (JᵀJ)⁻¹ σ², with σ no less than a probe's usual 0.01 mm noise.
-    let (jtj, _) = normal_equations(rows, r, near_turn.is_some());
-    let sigma2 = rms.max(0.01).powi(2);
-    let (shift_sd_mm, turn_sd_deg) = match inverse_diagonal(jtj) {
-        Some(d) if d.iter().all(|v| v.is_finite() && *v >= 0.0) => {
-            let turn = if near_turn.is_some() { 0.0 } else { (d[0] * sigma2).sqrt().to_degrees() };
-            (((d[1] + d[2]) * sigma2).sqrt(), turn)
-        }
-        _ => (f64::INFINITY, f64::INFINITY),
-    };
-    if shift_sd_mm > 0.25 || turn_sd_deg > 0.5 {
+    let (shift_sd_mm, turn_sd_deg) = chosen.spread(chosen.turn_fixed);
+    if shift_sd_mm > LOOSE_SHIFT_MM || turn_sd_deg > LOOSE_TURN_DEG {
         return Err(RegisterError::Loose { shift_sd_mm, turn_sd_deg });
     }
-    let (turn_deg, _) = seen(x);
     Ok(Registration {
-        pose: Pose { turn_deg, offset: x.shift },
-        residual_mm: rms,
-        worst: worst_of(r),
-        misfits: r.clone(),
+        pose: Pose { turn_deg: seen(&chosen.x).0, offset: chosen.x.shift },
+        residual_mm: chosen.rms(),
+        worst: chosen.worst(),
+        misfits: chosen.r.clone(),
         shift_sd_mm,
         turn_sd_deg,
     })
 }
 
-fn ambiguous(
-    a: &(Params, Vec<f64>, Vec<[f64; 4]>),
-    b: &(Params, Vec<f64>, Vec<[f64; 4]>),
+/// Past these spreads (one standard deviation) the probes leave a pose loose.
+const LOOSE_SHIFT_MM: f64 = 0.25;
+const LOOSE_TURN_DEG: f64 = 0.5;
+
+/// A refined pose, what it makes of the probes, and whether its turn was held.
+#[derive(Debug, Clone)]
+struct Fit {
+    x: Params,
+    r: Vec<f64>,
+    rows: Vec<[f64; 4]>,
+    turn_fixed: bool,
+}
+
+impl Fit {
+    fn rms(&self) -> f64 {
+        (sum_of_squares(&self.r) / self.r.len() as f64).sqrt()
+    }
+
+    /// The probe that fits worst, and by how much.
+    fn worst(&self) -> (usize, f64) {
+        self.r.iter().enumerate().map(|(i, v)| (i, v.abs())).max_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or((0, 0.0))
+    }
+
+    /// One standard deviation of the shift and the turn: (JᵀJ)⁻¹ σ², with σ no less than a probe's
+    /// usual 0.01 mm noise; infinite where the probes do not fix them.
+    fn spread(&self, turn_fixed: bool) -> (f64, f64) {
+        let (jtj, _) = normal_equations(&self.rows, &self.r, turn_fixed);
+        let sigma2 = self.rms().max(0.01).powi(2);
+        match inverse_diagonal(jtj) {
+            Some(d) if d.iter().all(|v| v.is_finite() && *v >= 0.0) => {
+                let turn = if turn_fixed { 0.0 } else { (d[0] * sigma2).sqrt().to_degrees() };
+                (((d[1] + d[2]) * sigma2).sqrt(), turn)
+            }
+            _ => (f64::INFINITY, f64::INFINITY),
+        }
+    }
+}
+
+/// Every distinct pose the refinement reaches from the coarse search's starts (at `turn_deg`
+/// alone, held, if given), the best first.
+fn fit_all(
+    index: &PlanarIndex,
+    probes: &[DVec3],
+    lo: DVec2,
+    hi: DVec2,
+    turn_deg: Option<f64>,
     seen: &dyn Fn(&Params) -> (f64, DVec2),
-    rms_of: &dyn Fn(&[f64]) -> f64,
-) -> RegisterError {
-    let told = |f: &(Params, Vec<f64>, Vec<[f64; 4]>)| {
-        let (turn, at) = seen(&f.0);
-        (turn, at, rms_of(&f.1))
+) -> Vec<Fit> {
+    let turn_fixed = turn_deg.is_some();
+    let mut fits: Vec<Fit> = Vec::new();
+    for start in coarse_starts(index, probes, lo, hi, turn_deg) {
+        let Some((x, r, rows)) = refine(index, probes, start, turn_fixed) else { continue };
+        let fit = Fit { x, r, rows, turn_fixed };
+        let (turn, at) = seen(&x);
+        let same = fits.iter_mut().find(|f| {
+            let (t, a) = seen(&f.x);
+            (a - at).length() < 0.5 && ((t - turn + 180.0).rem_euclid(360.0) - 180.0).abs() < 1.0
+        });
+        match same {
+            Some(other) if other.rms() > fit.rms() => *other = fit,
+            Some(_) => {}
+            None => fits.push(fit),
+        }
+    }
+    fits.sort_by(|a, b| a.rms().total_cmp(&b.rms()));
+    fits
+}
+
+fn ambiguous(a: &Fit, b: &Fit, seen: &dyn Fn(&Params) -> (f64, DVec2)) -> RegisterError {
+    let told = |f: &Fit| {
+        let (turn, at) = seen(&f.x);
+        (turn, at, f.rms())
     };
     RegisterError::Ambiguous { a: told(a), b: told(b) }
 }
