@@ -258,8 +258,9 @@ pub struct PrintArgs {
     /// the shift that put the mesh's top through them.
     #[arg(long, value_name = "PROBES.csv", conflicts_with = "offset")]
     pub register: Option<PathBuf>,
-    /// Roughly where the part is, as its footprint's centre X,Y on the bed and, optionally, its
-    /// turn DEG: tells apart poses the probes fit equally (a part symmetric under a turn).
+    /// Roughly where the part is: where the middle of its mesh's box lands, X,Y on the bed, and
+    /// optionally its turn DEG: tells apart poses the probes fit equally (a part symmetric under
+    /// a turn), and gives a round part's turn.
     #[arg(long, value_name = "X,Y[,DEG]", value_parser = near, allow_hyphen_values = true)]
     pub near: Option<Near>,
     /// The root-mean-square misfit of the probes above which no pose is taken, in mm.
@@ -287,8 +288,8 @@ pub struct ProbePlanArgs {
     /// The part's mesh (STL or 3MF).
     #[arg(long, value_name = "STL|3MF")]
     pub mesh: PathBuf,
-    /// Roughly where the part stands: its footprint's centre X,Y on the bed, and its turn DEG
-    /// about Z (counter-clockwise from above) if not 0.
+    /// Roughly where the part stands: where the middle of its mesh's box lands, X,Y on the bed,
+    /// and its turn DEG about Z (counter-clockwise from above) if not 0.
     #[arg(long, value_name = "X,Y[,DEG]", value_parser = near, allow_hyphen_values = true)]
     pub near: Near,
     /// The printer, as for `print`: its bed bounds the points, its travel speed the moves.

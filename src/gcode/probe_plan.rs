@@ -73,14 +73,18 @@ pub fn plan(mesh: &Mesh, options: &PlanOptions) -> Result<ProbePlan, PlanError> 
         return Err(PlanError::PointCount(options.points));
     }
     let turn_deg = options.near.turn_deg.unwrap_or(0.0);
-    let turned = mesh.turned(turn_deg);
-    let Some(bounds) = turned.bounds() else { return Err(PlanError::TooFewPoints { found: 0 }) };
-    let shift = options.near.centre - bounds.center().truncate();
-    let pose = Pose { turn_deg, offset: shift.extend(-bounds.min.z) };
+    let (Some(own), turned) = (mesh.bounds(), mesh.turned(turn_deg)) else { return Err(PlanError::TooFewPoints { found: 0 }) };
+    let bounds = turned.bounds().expect("the same triangles");
+    // `near` is where the middle of the mesh's own box lands, as registration reads it.
+    let middle = glam::DMat2::from_angle(turn_deg.to_radians()) * own.center().truncate();
+    let pose = Pose { turn_deg, offset: (options.near.centre - middle).extend(-bounds.min.z) };
     let index = PlanarIndex::build(&turned, Frame::new(DVec3::NEG_Z).expect("a unit axis"));
     let candidates = candidates(&index, bounds.min.truncate(), bounds.max.truncate(), pose.offset, options);
-    let size = (bounds.max - bounds.min).truncate().max_element();
-    let points = spread(&candidates, options.points, (0.05 * size).max(2.0), (0.01 * size).max(0.5));
+    // Apart by a twentieth of the part's length, off each other's lines by a fiftieth of its
+    // width: a long thin top still takes its points.
+    let extent = (own.max - own.min).truncate();
+    let (apart, off_line) = ((0.05 * extent.max_element()).max(2.0), (0.02 * extent.min_element()).max(0.5));
+    let points = spread(&candidates, options.points, apart, off_line);
     if points.len() < 4 {
         return Err(PlanError::TooFewPoints { found: points.len() });
     }
@@ -89,17 +93,25 @@ pub fn plan(mesh: &Mesh, options: &PlanOptions) -> Result<ProbePlan, PlanError> 
     Ok(ProbePlan { points, travel_z, gcode })
 }
 
-/// Points of the top worth probing, bed coordinates: on a gentle slope, their neighbours a
-/// margin away on it too, inside the bed.
-fn candidates(index: &PlanarIndex, lo: DVec2, hi: DVec2, offset: DVec3, options: &PlanOptions) -> Vec<DVec3> {
-    let step = ((hi - lo).max_element() / 48.0).max(0.5);
+/// A point of the top worth probing, bed coordinates, and the top's slope there.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    at: DVec3,
+    slope: DVec2,
+}
+
+/// Points of the top worth probing: on a gentle slope, their neighbours a margin away on it too,
+/// inside the bed.
+fn candidates(index: &PlanarIndex, lo: DVec2, hi: DVec2, offset: DVec3, options: &PlanOptions) -> Vec<Candidate> {
+    let step = ((hi - lo).max_element() / 120.0).max(0.25);
     let level = MAX_SLOPE_DEG.to_radians().cos();
     let (nx, ny) = (((hi.x - lo.x) / step) as usize + 1, ((hi.y - lo.y) / step) as usize + 1);
     let mut found = Vec::new();
     for k in 0..nx * ny {
         let q = lo + DVec2::new((k % nx) as f64 + 0.5, (k / nx) as f64 + 0.5) * step;
         let Some(hit) = index.first_hit(q) else { continue };
-        if f64::from(hit.normal.z) < level {
+        let n = hit.normal.as_dvec3();
+        if n.z < level {
             continue;
         }
         let around = [DVec2::X, DVec2::NEG_X, DVec2::Y, DVec2::NEG_Y].map(|d| index.first_hit(q + d * EDGE_MARGIN));
@@ -107,45 +119,75 @@ fn candidates(index: &PlanarIndex, lo: DVec2, hi: DVec2, offset: DVec3, options:
         let at = hit.point + offset;
         let inside = options.bed.is_none_or(|(min, max)| (0..2).all(|i| at[i] >= min[i] && at[i] <= max[i]));
         if smooth && inside {
-            found.push(at);
+            found.push(Candidate { at, slope: DVec2::new(-n.x / n.z, -n.y / n.z) });
         }
     }
     found
 }
 
-/// `count` of `candidates`, each next the farthest from those chosen, none within `apart` of
-/// another or `off_line` of the line through two others: spread over the footprint, no three
-/// in a line.
-fn spread(candidates: &[DVec3], count: usize, apart: f64, off_line: f64) -> Vec<DVec3> {
-    let Some(mean) = (!candidates.is_empty()).then(|| candidates.iter().sum::<DVec3>() / candidates.len() as f64) else {
+/// What a probe at `c` tells of the pose: how its height changes with a turn about `centre` and
+/// with each shift (the row of the fit's derivatives).
+fn row(c: &Candidate, centre: DVec2) -> [f64; 4] {
+    let arm = c.at.truncate() - centre;
+    [c.slope.dot(arm.perp()), c.slope.x, c.slope.y, 1.0]
+}
+
+/// `count` of `candidates`, none within `apart` of another or `off_line` of the line through two
+/// others (no three in a line), the first the farthest from their middle, each next the one
+/// farthest from the others that tells most of the pose they leave loose (its distance times the
+/// root of its leverage, rᵀ(Σ rrᵀ)⁻¹r): spread over the top, and pinning the turn and the shift.
+fn spread(candidates: &[Candidate], count: usize, apart: f64, off_line: f64) -> Vec<DVec3> {
+    let Some(mean) = (!candidates.is_empty()).then(|| candidates.iter().map(|c| c.at).sum::<DVec3>() / candidates.len() as f64) else {
         return Vec::new();
     };
-    let xy = |p: &DVec3| p.truncate();
-    let first = candidates.iter().max_by(|a, b| xy(a).distance(xy(&mean)).total_cmp(&xy(b).distance(xy(&mean))));
-    let mut chosen: Vec<DVec3> = first.copied().into_iter().collect();
+    let xy = |c: &Candidate| c.at.truncate();
+    let centre = mean.truncate();
+    let first = candidates.iter().max_by(|a, b| xy(a).distance(centre).total_cmp(&xy(b).distance(centre)));
+    let mut chosen: Vec<Candidate> = first.copied().into_iter().collect();
+    // The scale of the turn's column, so that the small ridge added to make the sum invertible
+    // weighs alike on every column.
+    let reach = candidates.iter().map(|c| xy(c).distance(centre)).fold(1.0, f64::max);
     while chosen.len() < count {
-        let in_line = |p: &DVec3| {
+        // A triangle's least height, twice its area over its longest side: how far the nearest
+        // of the three is from the line through the other two.
+        let in_line = |p: DVec2| {
             chosen.iter().enumerate().any(|(i, a)| {
                 chosen[i + 1..].iter().any(|b| {
-                    let (a, b, p) = (xy(a), xy(b), xy(p));
-                    let along = b - a;
-                    along.length() > 0.0 && (p - a).perp_dot(along).abs() / along.length() < off_line
+                    let (a, b) = (xy(a), xy(b));
+                    let longest = a.distance(b).max(a.distance(p)).max(b.distance(p));
+                    (b - a).perp_dot(p - a).abs() / longest < off_line
                 })
             })
         };
+        let mut sum = [[0.0; 4]; 4];
+        for c in &chosen {
+            let r = row(c, centre);
+            for a in 0..4 {
+                for b in 0..4 {
+                    sum[a][b] += r[a] * r[b];
+                }
+            }
+        }
+        let ridge = [reach * reach, 1.0, 1.0, 1.0].map(|w| 1e-3 * w);
+        for (k, w) in ridge.iter().enumerate() {
+            sum[k][k] += w;
+        }
+        let leverage = |c: &Candidate| {
+            let r = row(c, centre);
+            crate::mesh::register::solve4(sum, r).map_or(0.0, |x| (0..4).map(|k| r[k] * x[k]).sum::<f64>())
+        };
+        let nearest = |c: &Candidate| chosen.iter().map(|o| xy(o).distance(xy(c))).fold(f64::INFINITY, f64::min);
+        let score = |c: &Candidate| nearest(c) * leverage(c).max(0.0).sqrt();
         let next = candidates
             .iter()
-            .filter(|p| chosen.iter().all(|c| xy(c).distance(xy(p)) >= apart) && !in_line(p))
-            .max_by(|a, b| {
-                let nearest = |p: &DVec3| chosen.iter().map(|c| xy(c).distance(xy(p))).fold(f64::INFINITY, f64::min);
-                nearest(a).total_cmp(&nearest(b))
-            });
+            .filter(|c| nearest(c) >= apart && !in_line(xy(c)))
+            .max_by(|a, b| score(a).total_cmp(&score(b)));
         match next {
-            Some(p) => chosen.push(*p),
+            Some(c) => chosen.push(*c),
             None => break,
         }
     }
-    chosen
+    chosen.iter().map(|c| c.at).collect()
 }
 
 /// The program: up to the travel height first, then each point in turn.

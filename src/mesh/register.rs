@@ -40,8 +40,8 @@ impl Mesh {
     }
 }
 
-/// Roughly where the part is, to choose among poses the probes fit equally: its footprint's
-/// centre on the bed and, if known, its turn.
+/// Roughly where the part is, to choose among poses the probes fit equally: where the middle of
+/// the mesh's own box lands on the bed and, if known, its turn.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Near {
     pub centre: DVec2,
@@ -158,6 +158,41 @@ fn refine(index: &PlanarIndex, probes: &[DVec3], mut x: Params, turn_fixed: bool
     Some((x, r, rows))
 }
 
+/// From `x`, steps of the turn and the shift in each direction in turn, taking any that lowers the
+/// misfit (the height's shift each time the mean that fits best), halving them when none does.
+fn polish(index: &PlanarIndex, probes: &[DVec3], mut x: Params, turn_fixed: bool) -> Params {
+    let cost = |x: Params| {
+        let (r, _) = misfits(index, probes, x)?;
+        let mean = r.iter().sum::<f64>() / r.len() as f64;
+        Some((r.iter().map(|v| (v - mean).powi(2)).sum::<f64>(), mean))
+    };
+    let Some((mut best, mean)) = cost(x) else { return x };
+    x.shift.z += mean;
+    let (mut turn_step, mut shift_step) = (0.5f64.to_radians(), 0.5);
+    while shift_step > 1e-5 {
+        let mut moved = false;
+        for k in (if turn_fixed { 1 } else { 0 })..3 {
+            for sign in [1.0, -1.0] {
+                let mut y = x;
+                match k {
+                    0 => y.turn += sign * turn_step,
+                    1 => y.shift.x += sign * shift_step,
+                    _ => y.shift.y += sign * shift_step,
+                }
+                if let Some((c, mean)) = cost(y).filter(|(c, _)| *c < best) {
+                    (best, x) = (c, y);
+                    x.shift.z += mean;
+                    moved = true;
+                }
+            }
+        }
+        if !moved {
+            (turn_step, shift_step) = (turn_step / 2.0, shift_step / 2.0);
+        }
+    }
+    x
+}
+
 /// JᵀJ and Jᵀr; a fixed turn's row and column are the identity's and zero.
 fn normal_equations(rows: &[[f64; 4]], r: &[f64], turn_fixed: bool) -> ([[f64; 4]; 4], [f64; 4]) {
     let mut jtj = [[0.0; 4]; 4];
@@ -178,7 +213,7 @@ fn normal_equations(rows: &[[f64; 4]], r: &[f64], turn_fixed: bool) -> ([[f64; 4
 }
 
 /// `a x = b` by Gaussian elimination with partial pivoting; `None` if `a` is singular.
-fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
+pub(crate) fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
     let scale = a.iter().flatten().map(|v| v.abs()).fold(0.0, f64::max);
     for col in 0..4 {
         let pivot = (col..4).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
@@ -274,11 +309,12 @@ pub fn register(index: &PlanarIndex, probes: &[DVec3], options: &RegisterOptions
         };
         let fixed = fit_all(index, probes, lo, hi, Some(turn), &seen);
         let near = options.near.map_or(centre, |n| n.centre);
-        let fixed = fixed.into_iter().filter(|f| f.rms() <= bound.max(2.0 * best.rms()));
+        let fixed = fixed.into_iter().filter(|f| f.rms() <= 1.5 * best.rms() + 0.005);
         fixed.min_by(|a, b| (seen(&a.x).1 - near).length().total_cmp(&(seen(&b.x).1 - near).length()))
             .ok_or(RegisterError::Loose { shift_sd_mm: f64::INFINITY, turn_sd_deg: f64::INFINITY })?
     } else {
-        let acceptable: Vec<&Fit> = fits.iter().filter(|f| f.rms() <= bound.max(2.0 * best.rms())).collect();
+        // Fits the probes cannot tell from the best: within half as much again, and their noise.
+        let acceptable: Vec<&Fit> = fits.iter().filter(|f| f.rms() <= 1.5 * best.rms() + 0.005).collect();
         match (options.near, acceptable.len()) {
             (_, 1) => acceptable[0].clone(),
             (Some(near), _) => {
@@ -364,7 +400,12 @@ fn fit_all(
     let turn_fixed = turn_deg.is_some();
     let mut fits: Vec<Fit> = Vec::new();
     for start in coarse_starts(index, probes, lo, hi, turn_deg) {
-        let Some((x, r, rows)) = refine(index, probes, start, turn_fixed) else { continue };
+        let Some((x, _, _)) = refine(index, probes, start, turn_fixed) else { continue };
+        // The top is facets: where a probe crosses an edge the steps' linear picture breaks, and
+        // they can stall short of the bottom. A compass search, which needs no derivatives, goes
+        // on from there; the steps then give the derivatives at the end.
+        let x = polish(index, probes, x, turn_fixed);
+        let Some((x, r, rows)) = refine(index, probes, x, turn_fixed) else { continue };
         let fit = Fit { x, r, rows, turn_fixed };
         let (turn, at) = seen(&x);
         let same = fits.iter_mut().find(|f| {
