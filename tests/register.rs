@@ -295,4 +295,18 @@ fn probe_plans_stay_above_the_part_and_spread_their_points() {
         .collect();
     let (_, report, _) = registered(stl.to_str().unwrap(), &log, &[]).unwrap();
     assert!((report["turn_deg"].as_f64().unwrap() - 137.0).abs() <= 0.1);
+    // `inspect` says what the print would do there, and writes no G-code.
+    let dir = tempfile::tempdir().unwrap();
+    let probes = dir.path().join("console.log");
+    std::fs::write(&probes, &log).unwrap();
+    let out = conformal()
+        .args(["inspect", "--printer", "creality_ender3", "--layer-height", "0.2", "--mesh", stl.to_str().unwrap()])
+        .args(["--pattern", "hilbert:order=4,size=8", "--register", probes.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let said = String::from_utf8(out.stdout).unwrap();
+    assert!(said.contains("printer    creality_ender3 (Creality Ender-3): flavor Marlin, bed 235 × 235 × 250 mm"), "{said}");
+    assert!(said.contains("turned 13") && said.contains("(registered)") && said.contains("the 10 probes fit"), "{said}");
+    assert!(!said.contains("G1 "), "{said}");
 }

@@ -14,6 +14,8 @@ use std::path::PathBuf;
 pub enum Invocation {
     Filter(FilterArgs),
     Inspect(FilterArgs),
+    /// `inspect` of a print onto a part already on the bed (`--printer` given).
+    InspectPrint(Box<PrintArgs>),
     Project(ProjectArgs),
     Print(Box<PrintArgs>),
     Printers(PrinterListArgs),
@@ -33,7 +35,11 @@ pub fn parse(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<Invoc
         Some("inspect") => {
             args.remove(1);
             args[0] = "conformal inspect".into();
-            Invocation::Inspect(FilterArgs::try_parse_from(args)?)
+            let print = args.iter().any(|a| a == "--printer" || a.to_str().is_some_and(|a| a.starts_with("--printer=")));
+            match print {
+                true => Invocation::InspectPrint(Box::new(PrintArgs::try_parse_from(args)?)),
+                false => Invocation::Inspect(FilterArgs::try_parse_from(args)?),
+            }
         }
         Some("print") => {
             args.remove(1);
@@ -99,7 +105,7 @@ pub struct Projection {
 #[command(
     name = "conformal",
     version,
-    after_help = "Commands:\n  conformal inspect INPUT --mesh STL [...]          what the filter would do, without doing it\n  conformal patterns                                the patterns, their parameters and defaults\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)\n  conformal print --printer NAME --mesh STL ...     a whole print onto a part already on the bed (see `conformal print --help`)\n  conformal probe-plan --mesh STL --near X,Y ...    a program that probes the part, for `print --register`"
+    after_help = "Commands:\n  conformal inspect INPUT --mesh STL [...]          what the filter would do, without doing it (with --printer, what print would)\n  conformal patterns                                the patterns, their parameters and defaults\n  conformal project --mesh STL --pattern SPEC ...   the projected points as CSV (see `conformal project --help`)\n  conformal print --printer NAME --mesh STL ...     a whole print onto a part already on the bed (see `conformal print --help`)\n  conformal probe-plan --mesh STL --near X,Y ...    a program that probes the part, for `print --register`"
 )]
 pub struct FilterArgs {
     /// The mandrel's G-code; `-` or nothing reads stdin.

@@ -1,7 +1,8 @@
 //! `conformal inspect`: what the filter would do with these arguments, computed the same way and
 //! said in words, with nothing written but the optional report.
 
-use super::args::{FilterArgs, OnCollision};
+use super::args::{FilterArgs, OnCollision, PrintArgs};
+use super::print::PreparedPrint;
 use super::filter::prepare;
 use super::inputs::display;
 use super::output::write_output;
@@ -18,7 +19,6 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
     let prepared = prepare(args, mode, &|_, _| {})?;
     let job = &prepared.job;
     let (r, m) = (job.report(), job.mandrel());
-    let s = job.settings().expect("inspect refuses nothing");
     let mut out = String::new();
     let mut say = |label: &str, text: String| {
         let _ = writeln!(out, "{label:<10} {text}");
@@ -38,7 +38,7 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             if m.raft { " on a raft" } else { "" }
         ),
     );
-    for (label, text) in extruders(m, r) {
+    for (label, text) in extruders(m, r, "the mandrel ends on") {
         say(label, text);
     }
     say(
@@ -67,6 +67,53 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
         }
         _ => say("fit", "not checked: the G-code has no outer walls".into()),
     }
+    the_job(job, &mut say);
+    if let Some(path) = &args.job.projection.report {
+        write_output(Some(path), |w| w.write_all(r.to_json().as_bytes()))?;
+    }
+    write_output(None, |w| w.write_all(out.as_bytes()))
+}
+
+/// `inspect --printer`: what `print` would do with these arguments, in words.
+pub fn run_print(args: &PrintArgs) -> Result<(), Error> {
+    if args.job.projection.output.is_some() {
+        return Err(Error::Usage("inspect writes no G-code: it takes no --output".into()));
+    }
+    let mode = if args.job.on_collision == OnCollision::Skip { OnCollision::Skip } else { OnCollision::Warn };
+    let PreparedPrint { job, frame, printer } = super::print::prepare(args, mode)?;
+    let r = job.report();
+    let m = job.mandrel();
+    let mut out = String::new();
+    let mut say = |label: &str, text: String| {
+        let _ = writeln!(out, "{label:<10} {text}");
+    };
+    let bed = r.bed.map_or("unknown".to_string(), |b| {
+        format!("{:.0} × {:.0} × {:.0} mm", b.max[0] - b.min[0], b.max[1] - b.min[1], b.max[2] - b.min[2])
+    });
+    say("printer", format!("{} ({}): flavor {}, bed {bed}", printer.id, printer.name, frame.flavor));
+    for (label, text) in extruders(m, r, "the print starts on") {
+        say(label, text);
+    }
+    let start = frame.text[..frame.insertion].lines().count();
+    say("frame", format!("{start} lines of heating and start code before the pattern, the end code after it"));
+    say("mesh", format!("{}: {} triangles", args.job.projection.mesh.display(), r.triangles));
+    let [x, y, z] = r.offset;
+    say("placement", format!("offset {x:.3},{y:.3},{z:.3}, turned {:.2}° ({})", r.turn_deg.unwrap_or(0.0), r.offset_source));
+    if let Some(line) = super::print::registration_line(r) {
+        say("fit", line);
+    }
+    the_job(&job, &mut say);
+    if let Some(path) = &args.job.projection.report {
+        write_output(Some(path), |w| w.write_all(r.to_json().as_bytes()))?;
+    }
+    write_output(None, |w| w.write_all(out.as_bytes()))
+}
+
+/// What the filter's and the print's inspections both say: the print's figures, the patterns,
+/// the head and the layers.
+fn the_job(job: &crate::Job, say: &mut impl FnMut(&str, String)) {
+    let r = job.report();
+    let s = job.settings().expect("inspect refuses nothing");
     say(
         "print",
         format!(
@@ -112,14 +159,10 @@ pub fn run(args: &FilterArgs) -> Result<(), Error> {
             ),
         );
     }
-    if let Some(path) = &args.job.projection.report {
-        write_output(Some(path), |w| w.write_all(r.to_json().as_bytes()))?;
-    }
-    write_output(None, |w| w.write_all(out.as_bytes()))
 }
 
 /// The file's extruders, each with its figures, and the switch to the pattern's, if any.
-fn extruders(m: &crate::gcode::Mandrel, r: &crate::job::report::Report) -> Vec<(&'static str, String)> {
+fn extruders(m: &crate::gcode::Mandrel, r: &crate::job::report::Report, on: &str) -> Vec<(&'static str, String)> {
     let tools = m.tool_count();
     let each: Vec<String> = (0..tools.count as u8)
         .map(|t| {
@@ -129,7 +172,7 @@ fn extruders(m: &crate::gcode::Mandrel, r: &crate::job::report::Report) -> Vec<(
             format!("T{t} {heat}{filament}")
         })
         .collect();
-    let mut lines = vec![("extruders", format!("{tools}; the mandrel ends on T{}: {}", m.state.tool, each.join(", ")))];
+    let mut lines = vec![("extruders", format!("{tools}; {on} T{}: {}", m.state.tool, each.join(", ")))];
     if let Some(tool) = &r.tool {
         let back = if tool.switches_back { ", and back for the end code" } else { "" };
         let text = format!(

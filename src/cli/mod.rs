@@ -35,6 +35,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<(), Fai
         args::Invocation::Project(args) => project::run(&args),
         args::Invocation::Filter(args) => filter::run(&args),
         args::Invocation::Inspect(args) => inspect::run(&args),
+        args::Invocation::InspectPrint(args) => inspect::run_print(&args),
         args::Invocation::Print(args) => print::run(&args),
         args::Invocation::Printers(args) => print::list(&args),
         args::Invocation::ProbePlan(args) => print::probe_plan(&args),

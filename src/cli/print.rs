@@ -1,7 +1,7 @@
 //! `conformal print`: a whole print file onto a part already on the bed, its printer from a
 //! Cura machine definition.
 
-use super::args::{Definitions, Firmware, PrintArgs, PrinterListArgs, ProbePlanArgs};
+use super::args::{Definitions, Firmware, OnCollision, PrintArgs, PrinterListArgs, ProbePlanArgs};
 use super::filter::tell;
 use super::inputs::{parse_patterns, read_bytes, read_mesh};
 use super::output::write_output;
@@ -131,7 +131,16 @@ fn clock() -> Clock {
     }
 }
 
-pub fn run(args: &PrintArgs) -> Result<(), Error> {
+/// A print worked out: the job, the frame it goes in, and the printer.
+pub struct PreparedPrint {
+    pub job: Job,
+    pub frame: crate::gcode::printer::PrintFrame,
+    pub printer: Printer,
+}
+
+/// Reads the printer, the mesh and the probes, and works the print out, collisions handled as
+/// `on_collision` says; prints the warnings and refuses a refused job as the filter does.
+pub fn prepare(args: &PrintArgs, on_collision: OnCollision) -> Result<PreparedPrint, Error> {
     let started = Instant::now();
     let p = &args.job.projection;
     let patterns = parse_patterns(&p.pattern)?;
@@ -159,7 +168,7 @@ pub fn run(args: &PrintArgs) -> Result<(), Error> {
     }
     let frame = printer.frame(tool, &clock())?;
     let mesh = read_mesh(&p.mesh, p.object.as_deref())?;
-    let mut options = args.job.options(format!("printer {}", printer.id), args.job.on_collision);
+    let mut options = args.job.options(format!("printer {}", printer.id), on_collision);
     options.mesh_on_bed = mesh.on_bed;
     options.tool = Some(tool);
     let placed = match &args.register {
@@ -173,23 +182,34 @@ pub fn run(args: &PrintArgs) -> Result<(), Error> {
         None => OnBed::Turned(args.turn.unwrap_or(0.0)),
     };
     let job = Job::on_part(&frame, &mesh.mesh, &patterns, &options, &placed)?;
-    if let Some(fit) = &job.report().registration {
-        let r = job.report();
-        let [x, y, z] = r.offset;
-        eprintln!(
-            "conformal: the part is turned {:.2}° and offset X{x:.3} Y{y:.3} Z{z:.3} (±{:.3} mm, ±{:.2}°); the {} probes fit to {:.3} mm (root mean square), the worst, probe {}, to {:.3} mm",
-            r.turn_deg.unwrap_or(0.0),
-            fit.shift_sd_mm,
-            fit.turn_sd_deg,
-            fit.probes,
-            fit.residual_mm,
-            fit.worst_probe,
-            fit.worst_mm
-        );
-    }
     let job = tell(job, &args.job, started)?;
+    Ok(PreparedPrint { job, frame, printer })
+}
+
+/// How the probes fitted, in a line.
+pub fn registration_line(report: &crate::job::Report) -> Option<String> {
+    let fit = report.registration.as_ref()?;
+    let [x, y, z] = report.offset;
+    Some(format!(
+        "the part is turned {:.2}° and offset X{x:.3} Y{y:.3} Z{z:.3} (±{:.3} mm, ±{:.2}°); the {} probes fit to {:.3} mm (root mean square), the worst, probe {}, to {:.3} mm",
+        report.turn_deg.unwrap_or(0.0),
+        fit.shift_sd_mm,
+        fit.turn_sd_deg,
+        fit.probes,
+        fit.residual_mm,
+        fit.worst_probe,
+        fit.worst_mm
+    ))
+}
+
+pub fn run(args: &PrintArgs) -> Result<(), Error> {
+    let PreparedPrint { job, frame, .. } = prepare(args, args.job.on_collision)?;
+    if let Some(line) = registration_line(job.report()) {
+        eprintln!("conformal: {line}");
+    }
     let mut file = Vec::new();
     job.write_print(&frame, &mut file)?;
+    let p = &args.job.projection;
     write_output(p.output.as_deref(), |w| w.write_all(&file))?;
     if let Some(path) = &p.report {
         write_output(Some(path), |w| w.write_all(job.report().to_json().as_bytes()))?;
