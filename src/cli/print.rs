@@ -81,6 +81,10 @@ fn shown(folders: &[PathBuf]) -> String {
 fn printer(name: &str, args: &Definitions) -> Result<Printer, Error> {
     let mut folders = folders(args);
     let file = Path::new(name);
+    if name.ends_with(".ini") {
+        let text = std::fs::read_to_string(file).map_err(|source| Error::Io { path: name.to_string(), source })?;
+        return Ok(Printer::from_prusa_ini(name, &text)?);
+    }
     let id = if name.ends_with(".json") || name.contains(std::path::MAIN_SEPARATOR) {
         if !file.is_file() {
             return Err(Error::Io { path: name.to_string(), source: std::io::ErrorKind::NotFound.into() });

@@ -92,7 +92,9 @@ impl Mandrel {
     pub fn retracts(&self, tool: u8) -> (Retraction, Option<Wipe>) {
         let observed = self.retraction.filter(|r| r.firmware || r.length > 0.0);
         let own = self.extruder(tool);
-        let retraction = if tool == self.state.tool { observed } else { own.retraction.or(observed) };
+        // The file's own retractions for the tool it ran; its settings where it made none (a
+        // print's frame, with nothing printed yet) or for another tool.
+        let retraction = if tool == self.state.tool { observed.or(own.retraction) } else { own.retraction.or(observed) };
         // PrusaSlicer wipes at 0.8 of its travel speed.
         let wipe = own.wipe.map(|before| Wipe { before, feed: 0.8 * self.state.travel_feed });
         (retraction.unwrap_or(FALLBACK_RETRACTION), wipe)

@@ -253,19 +253,22 @@ impl Mandrel {
     }
 
     /// A print file's frame as a mandrel with nothing printed: the printer's start code before
-    /// `insertion`, where the new layers go, numbered from 0, and its end code after. Every line
-    /// is run, so the machine stands at `insertion` as the start code leaves it.
+    /// `insertion`, where the new layers go, numbered from 0, and its end code after, written
+    /// with `dialect`'s conventions. Every line is run, so the machine stands at `insertion` as
+    /// the start code leaves it.
     ///
     /// ```
+    /// use conformal::gcode::{Dialect, Mandrel};
     /// let frame = b";FLAVOR:Marlin\nG28\nG1 X5 Y20 Z0.3 F5000\nG92 E0\n;LAYER_COUNT:0\nM84\n";
     /// let insertion = frame.windows(4).position(|w| w == b"M84\n").unwrap();
-    /// let mandrel = conformal::gcode::Mandrel::read_frame(frame, insertion).unwrap();
+    /// let mandrel = Mandrel::read_frame(frame, insertion, Dialect::Cura).unwrap();
     /// assert_eq!((mandrel.last_layer, mandrel.layers, mandrel.insertion), (-1, 0, insertion));
     /// assert_eq!(mandrel.state.position, glam::DVec3::new(5.0, 20.0, 0.3));
     /// ```
-    pub fn read_frame(file: &[u8], insertion: usize) -> Result<Self, GcodeError> {
+    pub fn read_frame(file: &[u8], insertion: usize, dialect: Dialect) -> Result<Self, GcodeError> {
         let insertion = insertion.min(file.len());
-        let mut reader = Reader { walls_in_full: true, ..Reader::default() };
+        let prusa = dialect == Dialect::PrusaSlicer;
+        let mut reader = Reader { walls_in_full: true, prusa, ..Reader::default() };
         let start = scan::text_start(file);
         reader.read(file, start..insertion, false);
         let eol = match file[..insertion].iter().rposition(|&b| b == b'\n') {

@@ -156,6 +156,6 @@ impl Printer {
             })?;
             extruders.push(settings(&extruder));
         }
-        Ok(Printer { id: id.to_string(), name, global, extruders })
+        Ok(Printer { id: id.to_string(), name, slicer: super::Slicer::Cura, global, extruders })
     }
 }

@@ -19,6 +19,8 @@ pub struct PrintFrame {
     pub mandrel: Mandrel,
     pub flavor: String,
     pub layer_height: f64,
+    /// The slicer's conventions the frame is written with, and the new layers are marked by.
+    pub dialect: crate::gcode::Dialect,
 }
 
 /// `value` as CuraEngine prints a figure to at most `decimals` places: trailing zeros dropped.
@@ -77,6 +79,9 @@ impl Printer {
         let count = self.extruder_count();
         if tool as usize >= count {
             return Err(PrinterError::NoSuchTool { printer: self.id.clone(), count, tool });
+        }
+        if self.slicer == super::Slicer::PrusaSlicer {
+            return self.prusa_frame(tool);
         }
         let t = Some(tool);
         let flavor_setting = self.text(None, "machine_gcode_flavor");
@@ -170,11 +175,12 @@ impl Printer {
         line(&mut text, "M82 ;absolute extrusion mode");
         line(&mut text, "M104 S0");
         line(&mut text, ";End of Gcode");
-        let mut mandrel = Mandrel::read_frame(text.as_bytes(), insertion)
+        let mut mandrel = Mandrel::read_frame(text.as_bytes(), insertion, crate::gcode::Dialect::Cura)
             .map_err(|source| PrinterError::Frame { printer: self.id.clone(), source: Box::new(source) })?;
         (mandrel.settings, mandrel.extruder_settings) = self.settings_text();
         mandrel.extruder_settings_told_by = super::TOLD_BY;
-        Ok(PrintFrame { text, header_end, insertion, mandrel, flavor: flavor.to_string(), layer_height })
+        let dialect = crate::gcode::Dialect::Cura;
+        Ok(PrintFrame { text, header_end, insertion, mandrel, flavor: flavor.to_string(), layer_height, dialect })
     }
 }
 
@@ -182,6 +188,10 @@ impl PrintFrame {
     /// The header CuraEngine writes, with the print's figures: its time in seconds, the filament
     /// it uses in mm, and the extent of its moves.
     pub fn header(&self, seconds: f64, filament_mm: f64, extent: Option<(DVec3, DVec3)>) -> String {
+        // PrusaSlicer's figures close the file, where the new layers count them up.
+        if self.dialect == crate::gcode::Dialect::PrusaSlicer {
+            return String::new();
+        }
         let mut header = format!(
             ";FLAVOR:{}\n;TIME:{}\n;Filament used: {}m\n;Layer height: {}\n",
             self.flavor,

@@ -5,6 +5,7 @@
 mod cura;
 pub mod frame;
 mod placeholders;
+mod prusa;
 
 pub use cura::{Definition, Listing, listing};
 pub use frame::PrintFrame;
@@ -23,8 +24,17 @@ pub struct Printer {
     pub id: String,
     /// What Cura's printer list calls it.
     pub name: String,
+    /// Whose definition it is: it decides the start and end the frame writes, and their dialect.
+    pub slicer: Slicer,
     global: HashMap<String, serde_json::Value>,
     extruders: Vec<HashMap<String, serde_json::Value>>,
+}
+
+/// The slicer a printer's definition is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Slicer {
+    Cura,
+    PrusaSlicer,
 }
 
 /// What is wrong with a printer's definition, or with what was asked of it.
@@ -40,7 +50,7 @@ pub enum PrinterError {
     MissingExtruder { origin: String, position: usize, id: String },
     #[error("printer {printer}: setting {key} is {value}, not {wanted}")]
     Setting { printer: String, key: String, value: String, wanted: &'static str },
-    #[error("printer {printer}: its G-code flavour `{flavor}` is not one this tool writes (Marlin, Marlin volumetric, RepRap, Repetier)")]
+    #[error("printer {printer}: its G-code flavour `{flavor}` is not one this tool writes (Cura's Marlin, Marlin volumetric, RepRap and Repetier; PrusaSlicer's RepRap, Marlin, Klipper, Teacup, Repetier and Smoothie)")]
     Flavor { printer: String, flavor: String },
     #[error("printer {printer} has {count} extruder(s), so there is no extruder {tool} (extruders count from 0)")]
     NoSuchTool { printer: String, count: usize, tool: u8 },
