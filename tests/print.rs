@@ -251,6 +251,13 @@ fn bad_printers_and_placements_are_refused_with_what_is_wrong() {
     std::fs::write(&broken, "{\"name\": \"Broken\",\n \"inherits\": \"creality_base\"\n \"overrides\": {}}").unwrap();
     let message = refused(&with(broken.to_str().unwrap(), "117.5,117.5,0", &base));
     assert!(message.contains("broken.def.json: not a Cura definition") && message.contains("line 3"), "{message}");
+    // PrusaSlicer's macro language is refused, not guessed at.
+    let ini = dir.path().join("macro.ini");
+    let text = "nozzle_diameter = 0.4\ngcode_flavor = marlin2\nlayer_height = 0.2\nfirst_layer_temperature = 210\n\
+        start_gcode = G28\\n{if first_layer_temperature[0] > 200}M104 S200{endif}\n";
+    std::fs::write(&ini, text).unwrap();
+    let message = refused(&with(ini.to_str().unwrap(), "117.5,117.5,0", &base));
+    assert!(message.contains("its start_gcode: `{if first_layer_temperature[0] > 200}` is not a placeholder this tool expands"), "{message}");
     let message = refused(&with("creality_ender3", "227.5,117.5,0", &base));
     assert!(message.contains("the part, placed, spans X212.500..242.500") && message.contains("printer's definition"), "{message}");
     let message = refused(&with("ultimaker_s5", "117.5,117.5,0", &base));
@@ -261,7 +268,7 @@ fn bad_printers_and_placements_are_refused_with_what_is_wrong() {
     assert!(message.contains("give its --offset"), "{message}");
     let message =
         refused(&[&["--printer", "creality_ender3", "--setting", "machine_end_gcode=G1 Y{bed_size}"][..], &with("creality_ender3", "117.5,117.5,0", &base)[2..]].concat());
-    assert!(message.contains("machine_end_gcode: `{bed_size}` names no setting"), "{message}");
+    assert!(message.contains("machine_end_gcode: `{bed_size}` is not a placeholder this tool expands"), "{message}");
 }
 
 #[test]
@@ -274,4 +281,69 @@ fn the_printers_found_are_listed() {
     // Bases and extruders are not printers one can pick.
     assert!(!list.lines().any(|l| l.starts_with("creality_base ") || l.starts_with("fdmprinter ") || l.contains("extruder_0")));
     assert!(list.lines().count() > 300);
+}
+
+#[test]
+fn a_prusaslicer_config_gives_the_start_and_end_prusaslicer_writes() {
+    let dome = repo("tests/fixtures/dome_small.stl");
+    // PrusaSlicer's own slice, and the configuration it was sliced with (--save), its start code a Klipper macro's call.
+    let start = "PRINT_START BED=[first_layer_bed_temperature] EXTRUDER={first_layer_temperature[0]}\nG1 X{nozzle_diameter[0]} Z5 F5000 ; lift\nG1 Y[max_print_height]";
+    let config = common::slices::made("dome_macro_config.ini", |out| {
+        let slice = out.with_extension("gcode");
+        let status = std::process::Command::new("prusa-slicer")
+            .args(["--export-gcode", "--bed-shape", "0x0,235x0,235x235,0x235", "--center", "117.5,117.5"])
+            .args(["--nozzle-diameter", "0.4", "--filament-diameter", "1.75", "--layer-height", "0.2"])
+            .args(["--first-layer-height", "0.2", "--gcode-flavor", "marlin2", "--first-layer-bed-temperature", "65"])
+            .args(["--bed-temperature", "60", "--first-layer-temperature", "212", "--start-gcode", start, "--save"])
+            .arg(out)
+            .arg("-o")
+            .arg(&slice)
+            .arg(&dome)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        std::fs::rename(&slice, out.with_file_name("dome_macro_config_slice.gcode")).unwrap();
+    });
+    let slice = std::fs::read_to_string(config.with_file_name("dome_macro_config_slice.gcode")).unwrap();
+    let ours = print(&[
+        "--printer",
+        config.to_str().unwrap(),
+        "--mesh",
+        dome.to_str().unwrap(),
+        "--offset",
+        "117.5,117.5,0",
+        "--pattern",
+        "zigzag:width=8,height=8,spacing=1",
+    ]);
+    let lines = |file: &str| file.lines().filter(|l| !l.starts_with("M73 ")).map(str::to_string).collect::<Vec<_>>();
+    let (theirs, mine) = (lines(&slice), lines(&ours));
+    let first_layer = |l: &[String]| l.iter().position(|l| l == ";LAYER_CHANGE").unwrap();
+    let from = |l: &[String]| l.iter().position(|l| l == "M107").unwrap();
+    // PrusaSlicer turns the fan off for its first layer, after the start: the pattern's own
+    // first layer has no such line.
+    assert_eq!(theirs[first_layer(&theirs) - 1], "M107");
+    let their_start = &theirs[from(&theirs)..first_layer(&theirs) - 1];
+    let my_start = &mine[from(&mine)..first_layer(&mine)];
+    assert_eq!(my_start, their_start, "the start, line by line");
+    assert!(my_start.contains(&"PRINT_START BED=65 EXTRUDER=212".to_string()) && my_start.contains(&"G1 Y200".to_string()));
+    // The end: the fan off, the filament's and the printer's end code.
+    let end = |l: &[String]| {
+        let stats = l.iter().position(|l| l.starts_with("; filament used [mm]")).unwrap();
+        let last_fan = l[..stats].iter().rposition(|l| l == "M107").unwrap();
+        l[last_fan..stats].to_vec()
+    };
+    assert_eq!(end(&mine), end(&theirs), "the end, line by line");
+    // The new layer is marked PrusaSlicer's way, and its statistics count it.
+    assert!(ours.contains("\n;LAYER_CHANGE\n;Z:") && ours.contains("\n;TYPE:Top solid infill\n"));
+    let used = ours.lines().find_map(|l| l.strip_prefix("; filament used [mm] = ")).unwrap();
+    assert!(used.parse::<f64>().unwrap() > 1.0, "{used}");
+    // Every extrusion a layer height above the dome.
+    let oracle = Oracle::load(dome.to_str().unwrap());
+    let block = ours.lines().position(|l| l.starts_with(";CONFORMAL:")).unwrap();
+    let drawn: Vec<Move> = moves(&ours).into_iter().filter(|m| m.line > block && m.extrudes()).collect();
+    assert!(drawn.len() > 50);
+    for m in drawn {
+        let surface = oracle.top_z(m.to[0] - 117.5, m.to[1] - 117.5).unwrap();
+        assert!((m.to[2] - surface - 0.2).abs() <= 0.03, "line {}", m.line + 1);
+    }
 }

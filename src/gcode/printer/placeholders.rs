@@ -18,7 +18,7 @@ pub struct Clock {
 /// A placeholder that names no setting, or a brace left open: Cura would leave the code as it is,
 /// and a printer would read the braces as garbage.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("`{placeholder}` names no setting of the printer's (give it with --setting KEY=VALUE)")]
+#[error("`{placeholder}` is not a placeholder this tool expands (a setting's name, `{{key, N}}` in Cura's code, `[key]` and `{{key[N]}}` in PrusaSlicer's, whose conditions and arithmetic are not read): write its value out, or give the setting with --setting KEY=VALUE")]
 pub struct Unexpanded {
     pub placeholder: String,
 }
