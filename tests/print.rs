@@ -190,7 +190,12 @@ fn a_two_extruder_printer_prints_with_the_nozzle_chosen() {
     let dome = repo("tests/fixtures/dome_small.stl");
     // CuraEngine's slice with the part, and its skirt, on the second extruder; the start code
     // heats the nozzle and the bed itself, so Cura's front end would tell CuraEngine not to.
-    let settings = ["layer_height=0.2", "adhesion_extruder_nr=1", "material_bed_temp_prepend=False", "material_print_temp_prepend=False"];
+    let settings = [
+        "layer_height=0.2",
+        "adhesion_extruder_nr=1",
+        "material_bed_temp_prepend=False",
+        "material_print_temp_prepend=False",
+    ];
     let gcode = cura_machine("crx_tool_1_start_heats", "creality_cr-x", &[(1, &dome)], &settings);
     let cura = std::fs::read_to_string(gcode).unwrap();
     let args = |tool: &'static str| {
@@ -204,7 +209,8 @@ fn a_two_extruder_printer_prints_with_the_nozzle_chosen() {
     assert_eq!(mine.len(), theirs.len(), "{mine:#?}");
     // Line by line, but that CuraEngine's command line leaves the placeholders, which Cura's
     // front end expands: extruder 1's print temperature (the definitions' 210) and the bed's (60).
-    let expanded = |l: &str| l.replace("{material_print_temperature}", "210").replace("{material_bed_temperature}", "60");
+    let expanded =
+        |l: &str| l.replace("{material_print_temperature}", "210").replace("{material_bed_temperature}", "60");
     for (a, b) in theirs.iter().zip(&mine) {
         assert_eq!(*b, expanded(a));
     }
@@ -241,12 +247,18 @@ fn bad_printers_and_placements_are_refused_with_what_is_wrong() {
         [&["--printer", printer, "--offset", offset][..], base].concat()
     }
     let message = refused(&with("creality_ender33", "117.5,117.5,0", &base));
-    assert!(message.contains("no printer `creality_ender33`") && message.contains("did you mean creality_ender3"), "{message}");
+    assert!(
+        message.contains("no printer `creality_ender33`") && message.contains("did you mean creality_ender3"),
+        "{message}"
+    );
     // A user's own machine whose parent is missing.
     let orphan = dir.path().join("my_printer.def.json");
     std::fs::write(&orphan, r#"{"version": 2, "name": "Mine", "inherits": "my_base", "overrides": {}}"#).unwrap();
     let message = refused(&with(orphan.to_str().unwrap(), "117.5,117.5,0", &base));
-    assert!(message.contains("my_printer.def.json inherits `my_base`, which is in none of the definition folders"), "{message}");
+    assert!(
+        message.contains("my_printer.def.json inherits `my_base`, which is in none of the definition folders"),
+        "{message}"
+    );
     let broken = dir.path().join("broken.def.json");
     std::fs::write(&broken, "{\"name\": \"Broken\",\n \"inherits\": \"creality_base\"\n \"overrides\": {}}").unwrap();
     let message = refused(&with(broken.to_str().unwrap(), "117.5,117.5,0", &base));
@@ -257,17 +269,32 @@ fn bad_printers_and_placements_are_refused_with_what_is_wrong() {
         start_gcode = G28\\n{if first_layer_temperature[0] > 200}M104 S200{endif}\n";
     std::fs::write(&ini, text).unwrap();
     let message = refused(&with(ini.to_str().unwrap(), "117.5,117.5,0", &base));
-    assert!(message.contains("its start_gcode: `{if first_layer_temperature[0] > 200}` is not a placeholder this tool expands"), "{message}");
+    assert!(
+        message.contains(
+            "its start_gcode: `{if first_layer_temperature[0] > 200}` is not a placeholder this tool expands"
+        ),
+        "{message}"
+    );
     let message = refused(&with("creality_ender3", "227.5,117.5,0", &base));
-    assert!(message.contains("the part, placed, spans X212.500..242.500") && message.contains("printer's definition"), "{message}");
+    assert!(
+        message.contains("the part, placed, spans X212.500..242.500") && message.contains("printer's definition"),
+        "{message}"
+    );
     let message = refused(&with("ultimaker_s5", "117.5,117.5,0", &base));
     assert!(message.contains("flavour `Griffin`"), "{message}");
-    let message = refused(&[&["--printer", "creality_ender3", "--tool", "1", "--offset", "117.5,117.5,0"][..], &base[..]].concat());
+    let message = refused(
+        &[&["--printer", "creality_ender3", "--tool", "1", "--offset", "117.5,117.5,0"][..], &base[..]].concat(),
+    );
     assert!(message.contains("has 1 extruder(s), so there is no extruder 1"), "{message}");
     let message = refused(&[&["--printer", "creality_ender3"][..], &base[..]].concat());
     assert!(message.contains("give its --offset"), "{message}");
-    let message =
-        refused(&[&["--printer", "creality_ender3", "--setting", "machine_end_gcode=G1 Y{bed_size}"][..], &with("creality_ender3", "117.5,117.5,0", &base)[2..]].concat());
+    let message = refused(
+        &[
+            &["--printer", "creality_ender3", "--setting", "machine_end_gcode=G1 Y{bed_size}"][..],
+            &with("creality_ender3", "117.5,117.5,0", &base)[2..],
+        ]
+        .concat(),
+    );
     assert!(message.contains("machine_end_gcode: `{bed_size}` is not a placeholder this tool expands"), "{message}");
 }
 
@@ -279,7 +306,11 @@ fn the_printers_found_are_listed() {
     let ender = list.lines().find(|l| l.starts_with("creality_ender3 ")).expect("the Ender-3");
     assert!(ender.ends_with("Creality Ender-3"), "{ender}");
     // Bases and extruders are not printers one can pick.
-    assert!(!list.lines().any(|l| l.starts_with("creality_base ") || l.starts_with("fdmprinter ") || l.contains("extruder_0")));
+    assert!(
+        !list
+            .lines()
+            .any(|l| l.starts_with("creality_base ") || l.starts_with("fdmprinter ") || l.contains("extruder_0"))
+    );
     assert!(list.lines().count() > 300);
 }
 
@@ -325,7 +356,9 @@ fn a_prusaslicer_config_gives_the_start_and_end_prusaslicer_writes() {
     let their_start = &theirs[from(&theirs)..first_layer(&theirs) - 1];
     let my_start = &mine[from(&mine)..first_layer(&mine)];
     assert_eq!(my_start, their_start, "the start, line by line");
-    assert!(my_start.contains(&"PRINT_START BED=65 EXTRUDER=212".to_string()) && my_start.contains(&"G1 Y200".to_string()));
+    assert!(
+        my_start.contains(&"PRINT_START BED=65 EXTRUDER=212".to_string()) && my_start.contains(&"G1 Y200".to_string())
+    );
     // The end: the fan off, the filament's and the printer's end code.
     let end = |l: &[String]| {
         let stats = l.iter().position(|l| l.starts_with("; filament used [mm]")).unwrap();

@@ -34,8 +34,10 @@ fn top_points(oracle: &Oracle, lo: [f64; 2], hi: [f64; 2], count: usize) -> Vec<
     let mut grid = Vec::new();
     for i in 0..40 {
         for j in 0..40 {
-            let (x, y) = (lo[0] + (hi[0] - lo[0]) * (i as f64 + 0.5) / 40.0, lo[1] + (hi[1] - lo[1]) * (j as f64 + 0.5) / 40.0);
-            let around = [(0.5, 0.0), (-0.5, 0.0), (0.0, 0.5), (0.0, -0.5)].map(|(dx, dy)| oracle.top_z(x + dx, y + dy));
+            let (x, y) =
+                (lo[0] + (hi[0] - lo[0]) * (i as f64 + 0.5) / 40.0, lo[1] + (hi[1] - lo[1]) * (j as f64 + 0.5) / 40.0);
+            let around =
+                [(0.5, 0.0), (-0.5, 0.0), (0.0, 0.5), (0.0, -0.5)].map(|(dx, dy)| oracle.top_z(x + dx, y + dy));
             if let (Some(z), true) = (oracle.top_z(x, y), around.iter().all(Option::is_some)) {
                 let steep = around.iter().flatten().any(|h| (h - z).abs() > 0.5 * 0.6);
                 if !steep {
@@ -143,7 +145,8 @@ fn the_pose_comes_back_from_noisy_probes_of_a_moved_and_turned_part() {
         assert!(truth_file.status.success(), "{}", String::from_utf8_lossy(&truth_file.stderr));
         let (a, b) = (extrusion_points(&file), extrusion_points(&String::from_utf8(truth_file.stdout).unwrap()));
         assert!(a.len() > 100 && a.len() == b.len(), "{} and {} extrusions", a.len(), b.len());
-        let worst = a.iter().zip(&b).map(|(p, q)| (0..3).map(|i| (p[i] - q[i]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
+        let worst =
+            a.iter().zip(&b).map(|(p, q)| (0..3).map(|i| (p[i] - q[i]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
         assert!(worst <= 0.05, "pose {k}: the pattern lands {worst:.3} mm from where the true pose puts it");
     }
 }
@@ -159,7 +162,8 @@ fn probes_that_fix_no_pose_are_refused_with_why() {
     let three = probes_csv(&points[..3], truth, 1);
     let message = registered(wuson, &three, &[]).unwrap_err();
     assert!(message.contains("3 probe(s): a pose has four unknowns"), "{message}");
-    let line: Vec<[f64; 3]> = (0..6).map(|i| [0.0, -30.0 + 12.0 * i as f64, oracle.top_z(0.0, -30.0 + 12.0 * i as f64).unwrap()]).collect();
+    let line: Vec<[f64; 3]> =
+        (0..6).map(|i| [0.0, -30.0 + 12.0 * i as f64, oracle.top_z(0.0, -30.0 + 12.0 * i as f64).unwrap()]).collect();
     let message = registered(wuson, &probes_csv(&line, truth, 2), &[]).unwrap_err();
     assert!(message.contains("the probes lie along one line"), "{message}");
     // A wrong part: the dome's probes on the saddle, and the figure's on the small dome.
@@ -176,7 +180,7 @@ fn probes_that_fix_no_pose_are_refused_with_why() {
     let mut csv = probes_csv(&points, truth, 5);
     csv.push_str(&format!("{:.3},{:.3},0.000\n", 117.5 + 30.0, 117.5 - 30.0));
     let message = registered(wuson, &csv, &[]).unwrap_err();
-    assert!(message.contains("no pose") , "{message}");
+    assert!(message.contains("no pose"), "{message}");
     // A malformed file is named with its line.
     let message = registered(wuson, "x,y,z\n1,2,3\n4,5\n", &[]).unwrap_err();
     assert!(message.contains("probes.csv: line 3: expected three numbers X,Y,Z, found 2 field(s)"), "{message}");
@@ -203,7 +207,11 @@ fn a_part_symmetric_under_a_turn_needs_near_to_say_which_pose() {
     // A round part's turn is the one `--near` gives; without it, the pose is loose.
     let dome = repo("tests/fixtures/dome_small.stl");
     let dome_oracle = Oracle::load(dome.to_str().unwrap());
-    let csv = probes_csv(&top_points(&dome_oracle, [-4.5, -4.5], [4.5, 4.5], 8), Pose { turn_deg: 0.0, offset: [90.0, 80.0, 0.0] }, 11);
+    let csv = probes_csv(
+        &top_points(&dome_oracle, [-4.5, -4.5], [4.5, 4.5], 8),
+        Pose { turn_deg: 0.0, offset: [90.0, 80.0, 0.0] },
+        11,
+    );
     let message = registered(dome.to_str().unwrap(), &csv, &[]).unwrap_err();
     assert!(message.contains("the probes leave the pose loose"), "{message}");
     let (_, report, _) = registered(dome.to_str().unwrap(), &csv, &["--near", "90,80,0"]).unwrap();
@@ -234,7 +242,17 @@ fn read_plan(gcode: &str, firmware: &str) -> (Vec<conformal::gcode::machine::Mov
 
 fn plan(stl: &Path, near: &str, firmware: &str, points: usize) -> String {
     let out = conformal()
-        .args(["probe-plan", "--mesh", stl.to_str().unwrap(), "--near", near, "--printer", "creality_ender3", "--firmware", firmware])
+        .args([
+            "probe-plan",
+            "--mesh",
+            stl.to_str().unwrap(),
+            "--near",
+            near,
+            "--printer",
+            "creality_ender3",
+            "--firmware",
+            firmware,
+        ])
         .args(["--points", &points.to_string()])
         .output()
         .unwrap();
@@ -274,11 +292,15 @@ fn probe_plans_stay_above_the_part_and_spread_their_points() {
             }
         }
         // Covering the footprint: the points reach across most of the figure's 81 mm length.
-        let along: Vec<f64> = probed.iter().map(|p| {
-            let (dx, dy) = (p[0] - truth.offset[0], p[1] - truth.offset[1]);
-            s * dx + c * dy
-        }).collect();
-        let reach = along.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - along.iter().cloned().fold(f64::INFINITY, f64::min);
+        let along: Vec<f64> = probed
+            .iter()
+            .map(|p| {
+                let (dx, dy) = (p[0] - truth.offset[0], p[1] - truth.offset[1]);
+                s * dx + c * dy
+            })
+            .collect();
+        let reach = along.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+            - along.iter().cloned().fold(f64::INFINITY, f64::min);
         assert!(reach > 50.0, "{firmware}: the points span {reach:.1} mm of the figure's length");
     }
     // The Klipper plan's console output, read as the probes file, registers the part.
@@ -306,7 +328,13 @@ fn probe_plans_stay_above_the_part_and_spread_their_points() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let said = String::from_utf8(out.stdout).unwrap();
-    assert!(said.contains("printer    creality_ender3 (Creality Ender-3): flavor Marlin, bed 235 × 235 × 250 mm"), "{said}");
-    assert!(said.contains("turned 13") && said.contains("(registered)") && said.contains("the 10 probes fit"), "{said}");
+    assert!(
+        said.contains("printer    creality_ender3 (Creality Ender-3): flavor Marlin, bed 235 × 235 × 250 mm"),
+        "{said}"
+    );
+    assert!(
+        said.contains("turned 13") && said.contains("(registered)") && said.contains("the 10 probes fit"),
+        "{said}"
+    );
     assert!(!said.contains("G1 "), "{said}");
 }

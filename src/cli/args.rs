@@ -35,7 +35,8 @@ pub fn parse(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<Invoc
         Some("inspect") => {
             args.remove(1);
             args[0] = "conformal inspect".into();
-            let print = args.iter().any(|a| a == "--printer" || a.to_str().is_some_and(|a| a.starts_with("--printer=")));
+            let print =
+                args.iter().any(|a| a == "--printer" || a.to_str().is_some_and(|a| a.starts_with("--printer=")));
             match print {
                 true => Invocation::InspectPrint(Box::new(PrintArgs::try_parse_from(args)?)),
                 false => Invocation::Inspect(FilterArgs::try_parse_from(args)?),

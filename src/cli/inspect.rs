@@ -2,10 +2,10 @@
 //! said in words, with nothing written but the optional report.
 
 use super::args::{FilterArgs, OnCollision, PrintArgs};
-use super::print::PreparedPrint;
 use super::filter::prepare;
 use super::inputs::display;
 use super::output::write_output;
+use super::print::PreparedPrint;
 use crate::Error;
 use crate::job::report::MandrelReport;
 use std::fmt::Write as _;
@@ -98,7 +98,10 @@ pub fn run_print(args: &PrintArgs) -> Result<(), Error> {
     say("frame", format!("{start} lines of heating and start code before the pattern, the end code after it"));
     say("mesh", format!("{}: {} triangles", args.job.projection.mesh.display(), r.triangles));
     let [x, y, z] = r.offset;
-    say("placement", format!("offset {x:.3},{y:.3},{z:.3}, turned {:.2}° ({})", r.turn_deg.unwrap_or(0.0), r.offset_source));
+    say(
+        "placement",
+        format!("offset {x:.3},{y:.3},{z:.3}, turned {:.2}° ({})", r.turn_deg.unwrap_or(0.0), r.offset_source),
+    );
     if let Some(line) = super::print::registration_line(r) {
         say("fit", line);
     }

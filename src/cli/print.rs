@@ -248,7 +248,7 @@ pub fn probe_plan(args: &ProbePlanArgs) -> Result<(), Error> {
         bed,
         home: args.home,
     };
-    let plan = probe_plan::plan(&mesh, &options)
-        .map_err(|e| Error::Usage(format!("mesh {}: {e}", args.mesh.display())))?;
+    let plan =
+        probe_plan::plan(&mesh, &options).map_err(|e| Error::Usage(format!("mesh {}: {e}", args.mesh.display())))?;
     write_output(args.output.as_deref(), |w| w.write_all(plan.gcode.as_bytes()))
 }

@@ -94,7 +94,8 @@ impl Mandrel {
         let own = self.extruder(tool);
         // The file's own retractions for the tool it ran; its settings where it made none (a
         // print's frame, with nothing printed yet) or for another tool.
-        let retraction = if tool == self.state.tool { observed.or(own.retraction) } else { own.retraction.or(observed) };
+        let retraction =
+            if tool == self.state.tool { observed.or(own.retraction) } else { own.retraction.or(observed) };
         // PrusaSlicer wipes at 0.8 of its travel speed.
         let wipe = own.wipe.map(|before| Wipe { before, feed: 0.8 * self.state.travel_feed });
         (retraction.unwrap_or(FALLBACK_RETRACTION), wipe)

@@ -44,7 +44,9 @@ pub struct ProbePlan {
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
-    #[error("only {found} point(s) of the part's top, placed there, are level enough to probe (under 30°) and away from its edges: a pose needs 4")]
+    #[error(
+        "only {found} point(s) of the part's top, placed there, are level enough to probe (under 30°) and away from its edges: a pose needs 4"
+    )]
     TooFewPoints { found: usize },
     #[error("--points must be from 4 to 64, not {0}")]
     PointCount(usize),
@@ -73,7 +75,9 @@ pub fn plan(mesh: &Mesh, options: &PlanOptions) -> Result<ProbePlan, PlanError> 
         return Err(PlanError::PointCount(options.points));
     }
     let turn_deg = options.near.turn_deg.unwrap_or(0.0);
-    let (Some(own), turned) = (mesh.bounds(), mesh.turned(turn_deg)) else { return Err(PlanError::TooFewPoints { found: 0 }) };
+    let (Some(own), turned) = (mesh.bounds(), mesh.turned(turn_deg)) else {
+        return Err(PlanError::TooFewPoints { found: 0 });
+    };
     let bounds = turned.bounds().expect("the same triangles");
     // `near` is where the middle of the mesh's own box lands, as registration reads it.
     let middle = glam::DMat2::from_angle(turn_deg.to_radians()) * own.center().truncate();
@@ -137,7 +141,9 @@ fn row(c: &Candidate, centre: DVec2) -> [f64; 4] {
 /// farthest from the others that tells most of the pose they leave loose (its distance times the
 /// root of its leverage, rᵀ(Σ rrᵀ)⁻¹r): spread over the top, and pinning the turn and the shift.
 fn spread(candidates: &[Candidate], count: usize, apart: f64, off_line: f64) -> Vec<DVec3> {
-    let Some(mean) = (!candidates.is_empty()).then(|| candidates.iter().map(|c| c.at).sum::<DVec3>() / candidates.len() as f64) else {
+    let Some(mean) =
+        (!candidates.is_empty()).then(|| candidates.iter().map(|c| c.at).sum::<DVec3>() / candidates.len() as f64)
+    else {
         return Vec::new();
     };
     let xy = |c: &Candidate| c.at.truncate();

@@ -2,14 +2,14 @@
 //! and end code around the pattern, which is laid as the filter lays it.
 
 use super::Job;
+use super::report::{OffsetSource, RegistrationReport};
 use crate::Error;
+use crate::Options;
 use crate::gcode::mandrel::Bed;
 use crate::gcode::printer::PrintFrame;
 use crate::mesh::register::{RegisterOptions, register};
 use crate::mesh::{Frame, Mesh, PlanarIndex};
-use super::report::{OffsetSource, RegistrationReport};
 use crate::pattern::Pattern;
-use crate::Options;
 use glam::DVec3;
 
 /// Where the part lies on the bed.
@@ -72,7 +72,8 @@ impl Job {
             }
             OnBed::Probed { probes, fit } => {
                 let down = PlanarIndex::build(mesh, Frame::new(DVec3::NEG_Z).expect("a unit axis"));
-                let found = register(&down, probes, fit).map_err(|source| Error::Register { path: options.names.probes.clone(), source })?;
+                let found = register(&down, probes, fit)
+                    .map_err(|source| Error::Register { path: options.names.probes.clone(), source })?;
                 let report = RegistrationReport {
                     probes: probes.len(),
                     residual_mm: found.residual_mm,

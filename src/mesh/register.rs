@@ -73,17 +73,25 @@ pub struct Registration {
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RegisterError {
-    #[error("{count} probe(s): a pose has four unknowns (a turn and three shifts), so at least 4 are needed, 8 to 12 for a good fit")]
+    #[error(
+        "{count} probe(s): a pose has four unknowns (a turn and three shifts), so at least 4 are needed, 8 to 12 for a good fit"
+    )]
     TooFew { count: usize },
-    #[error("no pose puts every probe over the part: the probes span {probes_mm:.1} mm, the part's footprint {part_mm:.1} mm across; is it the right part?")]
+    #[error(
+        "no pose puts every probe over the part: the probes span {probes_mm:.1} mm, the part's footprint {part_mm:.1} mm across; is it the right part?"
+    )]
     Outside { probes_mm: f64, part_mm: f64 },
-    #[error("the probes lie along one line (they stray {spread:.3} mm from it): a turn about it would fit them as well, so spread them over the part's top")]
+    #[error(
+        "the probes lie along one line (they stray {spread:.3} mm from it): a turn about it would fit them as well, so spread them over the part's top"
+    )]
     Collinear { spread: f64 },
     #[error("no pose of the part puts its top through the probes: the best leaves {residual:.3} mm (root mean square), probe {} off by {worst_mm:.3} mm, above the {bound} mm allowed (--max-residual); is it the right part, or did a probe miss its top?", worst + 1)]
     NoFit { residual: f64, worst: usize, worst_mm: f64, bound: f64 },
     #[error("the probes fit two poses as well: turned {:.1}° with its centre at X{:.2} Y{:.2} ({:.3} mm), and turned {:.1}° at X{:.2} Y{:.2} ({:.3} mm); say which with --near X,Y,DEG", a.0, a.1.x, a.1.y, a.2, b.0, b.1.x, b.1.y, b.2)]
     Ambiguous { a: (f64, DVec2, f64), b: (f64, DVec2, f64) },
-    #[error("the probes leave the pose loose: it could shift {shift_sd_mm:.2} mm or turn {turn_sd_deg:.2}° (one standard deviation) and fit them as well; probe where the top slopes in several directions, or give --near X,Y,DEG to fix the turn")]
+    #[error(
+        "the probes leave the pose loose: it could shift {shift_sd_mm:.2} mm or turn {turn_sd_deg:.2}° (one standard deviation) and fit them as well; probe where the top slopes in several directions, or give --near X,Y,DEG to fix the turn"
+    )]
     Loose { shift_sd_mm: f64, turn_sd_deg: f64 },
 }
 
@@ -126,7 +134,12 @@ fn sum_of_squares(r: &[f64]) -> f64 {
 }
 
 /// Gauss–Newton steps, damped (Levenberg–Marquardt), from `x`; with `turn_fixed`, the turn stays.
-fn refine(index: &PlanarIndex, probes: &[DVec3], mut x: Params, turn_fixed: bool) -> Option<(Params, Vec<f64>, Vec<[f64; 4]>)> {
+fn refine(
+    index: &PlanarIndex,
+    probes: &[DVec3],
+    mut x: Params,
+    turn_fixed: bool,
+) -> Option<(Params, Vec<f64>, Vec<[f64; 4]>)> {
     let (mut r, mut rows) = misfits(index, probes, x)?;
     let mut cost = sum_of_squares(&r);
     let mut damping = 1e-3;
@@ -224,8 +237,9 @@ pub(crate) fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> 
         b.swap(col, pivot);
         for row in col + 1..4 {
             let f = a[row][col] / a[col][col];
-            for k in col..4 {
-                a[row][k] -= f * a[col][k];
+            let pivot_row = a[col];
+            for (value, above) in a[row].iter_mut().zip(pivot_row).skip(col) {
+                *value -= f * above;
             }
             b[row] -= f * b[col];
         }
@@ -273,7 +287,11 @@ const TURN_STEP_DEG: f64 = 2.0;
 /// let found = register(&index, &probes, &options).unwrap();
 /// assert!((found.pose.offset - truth.offset).length() < 0.01 && found.residual_mm < 1e-6);
 /// ```
-pub fn register(index: &PlanarIndex, probes: &[DVec3], options: &RegisterOptions) -> Result<Registration, RegisterError> {
+pub fn register(
+    index: &PlanarIndex,
+    probes: &[DVec3],
+    options: &RegisterOptions,
+) -> Result<Registration, RegisterError> {
     if probes.len() < 4 {
         return Err(RegisterError::TooFew { count: probes.len() });
     }
@@ -292,7 +310,9 @@ pub fn register(index: &PlanarIndex, probes: &[DVec3], options: &RegisterOptions
     let fits = fit_all(index, probes, lo, hi, None, &seen);
     let Some(best) = fits.first() else {
         let span = |a: DVec2, b: DVec2| (b - a).length();
-        let (p_lo, p_hi) = probes.iter().fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(a, b), p| (a.min(p.truncate()), b.max(p.truncate())));
+        let (p_lo, p_hi) = probes
+            .iter()
+            .fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(a, b), p| (a.min(p.truncate()), b.max(p.truncate())));
         return Err(RegisterError::Outside { probes_mm: span(p_lo, p_hi), part_mm: span(lo, hi) });
     };
     if best.rms() > bound {
@@ -310,7 +330,8 @@ pub fn register(index: &PlanarIndex, probes: &[DVec3], options: &RegisterOptions
         let fixed = fit_all(index, probes, lo, hi, Some(turn), &seen);
         let near = options.near.map_or(centre, |n| n.centre);
         let fixed = fixed.into_iter().filter(|f| f.rms() <= 1.5 * best.rms() + 0.005);
-        fixed.min_by(|a, b| (seen(&a.x).1 - near).length().total_cmp(&(seen(&b.x).1 - near).length()))
+        fixed
+            .min_by(|a, b| (seen(&a.x).1 - near).length().total_cmp(&(seen(&b.x).1 - near).length()))
             .ok_or(RegisterError::Loose { shift_sd_mm: f64::INFINITY, turn_sd_deg: f64::INFINITY })?
     } else {
         // Fits the probes cannot tell from the best: within half as much again, and their noise.
@@ -456,12 +477,17 @@ fn coarse_starts(index: &PlanarIndex, probes: &[DVec3], lo: DVec2, hi: DVec2, tu
         None => (0..(360.0 / TURN_STEP_DEG) as usize).map(|k| (k as f64 * TURN_STEP_DEG).to_radians()).collect(),
     };
     let corners = [lo, DVec2::new(hi.x, lo.y), hi, DVec2::new(lo.x, hi.y)];
-    let (p_lo, p_hi) = probes.iter().fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(a, b), p| (a.min(p.truncate()), b.max(p.truncate())));
+    let (p_lo, p_hi) = probes
+        .iter()
+        .fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(a, b), p| (a.min(p.truncate()), b.max(p.truncate())));
     let mut scored: Vec<(f64, Params)> = turns
         .par_iter()
         .flat_map_iter(|&turn| {
             let rotate = DMat2::from_angle(turn);
-            let (r_lo, r_hi) = corners.iter().map(|c| rotate * *c).fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(a, b), c| (a.min(c), b.max(c)));
+            let (r_lo, r_hi) = corners
+                .iter()
+                .map(|c| rotate * *c)
+                .fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(a, b), c| (a.min(c), b.max(c)));
             // Every probe over the turned box: shift in p − box.
             let (s_lo, s_hi) = (p_hi - r_hi, p_lo - r_lo);
             let counts = ((s_hi - s_lo) / step).max(DVec2::ZERO).floor();
@@ -516,7 +542,8 @@ pub fn parse_probes(text: &str) -> Result<Vec<DVec3>, String> {
         let line_trim = line.trim();
         if let Some(at) = line.find("Bed X:") {
             let rest = &line[at + 4..];
-            let value = |key: &str| rest.split(key).nth(1).and_then(|v| number(v.split_whitespace().next().unwrap_or("")));
+            let value =
+                |key: &str| rest.split(key).nth(1).and_then(|v| number(v.split_whitespace().next().unwrap_or("")));
             match (value("X:"), value("Y:"), value("Z:")) {
                 (Some(x), Some(y), Some(z)) => probes.push(DVec3::new(x, y, z)),
                 _ => return Err(bad("a Marlin probe line without three numbers")),

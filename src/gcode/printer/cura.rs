@@ -39,7 +39,11 @@ pub fn listing(id: &str, text: &str) -> Option<Listing> {
 }
 
 /// The definitions from `id` up to the root, child first, each parsed.
-fn chain(id: &str, lookup: &dyn Fn(&str) -> Option<Definition>, asked_by: &str) -> Result<Vec<(String, Value)>, PrinterError> {
+fn chain(
+    id: &str,
+    lookup: &dyn Fn(&str) -> Option<Definition>,
+    asked_by: &str,
+) -> Result<Vec<(String, Value)>, PrinterError> {
     let mut chain: Vec<(String, Value)> = Vec::new();
     let mut next = id.to_string();
     loop {
@@ -52,7 +56,10 @@ fn chain(id: &str, lookup: &dyn Fn(&str) -> Option<Definition>, asked_by: &str) 
         let doc: Value = serde_json::from_str(&definition.text)
             .map_err(|e| PrinterError::Malformed { origin: definition.origin.clone(), detail: e.to_string() })?;
         if !doc.is_object() {
-            return Err(PrinterError::Malformed { origin: definition.origin, detail: "it is not a JSON object".into() });
+            return Err(PrinterError::Malformed {
+                origin: definition.origin,
+                detail: "it is not a JSON object".into(),
+            });
         }
         let parent = match doc.get("inherits") {
             None => None,

@@ -1,8 +1,8 @@
 //! A whole print file less its pattern: the header, the heating and start code, and the end code,
 //! as CuraEngine writes them around a print, for a part that is already on the bed.
 
-pub use super::placeholders::{Clock, Unexpanded, expand};
 use super::placeholders::names_any;
+pub use super::placeholders::{Clock, Unexpanded, expand};
 use super::{Printer, PrinterError};
 use crate::gcode::Mandrel;
 use glam::DVec3;
@@ -157,7 +157,8 @@ impl Printer {
                 line(&mut text, "G10");
             } else {
                 let amount = self.number(t, "retraction_amount")?;
-                let speed = self.number(t, "retraction_retract_speed").or_else(|_| self.number(t, "retraction_speed"))?;
+                let speed =
+                    self.number(t, "retraction_retract_speed").or_else(|_| self.number(t, "retraction_speed"))?;
                 line(&mut text, &format!("G1 F{} E{}", trimmed(speed * 60.0, 1), trimmed(-amount, 5)));
             }
         }
@@ -200,7 +201,9 @@ impl PrintFrame {
             trimmed(self.layer_height, 3)
         );
         if let Some((lo, hi)) = extent {
-            for (name, value) in [("MINX", lo.x), ("MINY", lo.y), ("MINZ", lo.z), ("MAXX", hi.x), ("MAXY", hi.y), ("MAXZ", hi.z)] {
+            for (name, value) in
+                [("MINX", lo.x), ("MINY", lo.y), ("MINZ", lo.z), ("MAXX", hi.x), ("MAXY", hi.y), ("MAXZ", hi.z)]
+            {
                 header.push_str(&format!(";{name}:{}\n", trimmed(value, 3)));
             }
         }

@@ -50,7 +50,9 @@ pub enum PrinterError {
     MissingExtruder { origin: String, position: usize, id: String },
     #[error("printer {printer}: setting {key} is {value}, not {wanted}")]
     Setting { printer: String, key: String, value: String, wanted: &'static str },
-    #[error("printer {printer}: its G-code flavour `{flavor}` is not one this tool writes (Cura's Marlin, Marlin volumetric, RepRap and Repetier; PrusaSlicer's RepRap, Marlin, Klipper, Teacup, Repetier and Smoothie)")]
+    #[error(
+        "printer {printer}: its G-code flavour `{flavor}` is not one this tool writes (Cura's Marlin, Marlin volumetric, RepRap and Repetier; PrusaSlicer's RepRap, Marlin, Klipper, Teacup, Repetier and Smoothie)"
+    )]
     Flavor { printer: String, flavor: String },
     #[error("printer {printer} has {count} extruder(s), so there is no extruder {tool} (extruders count from 0)")]
     NoSuchTool { printer: String, count: usize, tool: u8 },
@@ -127,8 +129,9 @@ impl Printer {
     /// Every setting, global then each extruder's, as text: what a slicer's G-code says of its
     /// machine, for the job's reading of figures it would take from a mandrel's file.
     pub fn settings_text(&self) -> (HashMap<String, String>, Vec<HashMap<String, String>>) {
-        let text = |m: &HashMap<String, serde_json::Value>| m.iter().map(|(k, v)| (k.clone(), python_text(v))).collect();
-        (text(&self.global), self.extruders.iter().map(|e| text(e)).collect())
+        let text =
+            |m: &HashMap<String, serde_json::Value>| m.iter().map(|(k, v)| (k.clone(), python_text(v))).collect();
+        (text(&self.global), self.extruders.iter().map(text).collect())
     }
 }
 

@@ -18,7 +18,9 @@ pub struct Clock {
 /// A placeholder that names no setting, or a brace left open: Cura would leave the code as it is,
 /// and a printer would read the braces as garbage.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("`{placeholder}` is not a placeholder this tool expands (a setting's name, `{{key, N}}` in Cura's code, `[key]` and `{{key[N]}}` in PrusaSlicer's, whose conditions and arithmetic are not read): write its value out, or give the setting with --setting KEY=VALUE")]
+#[error(
+    "`{placeholder}` is not a placeholder this tool expands (a setting's name, `{{key, N}}` in Cura's code, `[key]` and `{{key[N]}}` in PrusaSlicer's, whose conditions and arithmetic are not read): write its value out, or give the setting with --setting KEY=VALUE"
+)]
 pub struct Unexpanded {
     pub placeholder: String,
 }
@@ -55,7 +57,8 @@ pub fn expand(code: &str, printer: &Printer, tool: u8, clock: &Clock) -> Result<
         }
         let end = after.find('}').ok_or_else(open_error)?;
         let field = &after[..end];
-        let value = token(field, printer, tool, clock).ok_or_else(|| Unexpanded { placeholder: format!("{{{field}}}") })?;
+        let value =
+            token(field, printer, tool, clock).ok_or_else(|| Unexpanded { placeholder: format!("{{{field}}}") })?;
         out.push_str(&value);
         rest = &after[end + 1..];
     }
