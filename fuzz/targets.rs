@@ -19,6 +19,15 @@ fn repo(path: &str) -> PathBuf {
     root.join(path)
 }
 
+/// The example saddle and its index straight down, read and built once: the fuzzer's time goes
+/// to the input.
+fn saddle() -> (&'static Mesh, &'static PlanarIndex) {
+    static MESH: OnceLock<Mesh> = OnceLock::new();
+    static INDEX: OnceLock<PlanarIndex> = OnceLock::new();
+    let mesh = MESH.get_or_init(|| read_stl(&std::fs::read(repo("examples/saddle.stl")).unwrap()).unwrap());
+    (mesh, INDEX.get_or_init(|| PlanarIndex::build(mesh, Frame::new(DVec3::NEG_Z).unwrap())))
+}
+
 /// The mandrel reader, and placement against the example saddle's box and index; and the text
 /// made binary, which must read back.
 pub fn gcode(data: &[u8]) {
@@ -30,11 +39,7 @@ pub fn gcode(data: &[u8]) {
     let Ok(mandrel) = Mandrel::read(data) else { return };
     let _ = (mandrel.bed(), mandrel.defaults(), mandrel.setting("layer_height"));
     assert!(mandrel.insertion <= data.len(), "the insertion point lies in the file");
-    // Read and indexed once: the fuzzer's time goes to the G-code.
-    static MESH: OnceLock<Mesh> = OnceLock::new();
-    static INDEX: OnceLock<PlanarIndex> = OnceLock::new();
-    let mesh = MESH.get_or_init(|| read_stl(&std::fs::read(repo("examples/saddle.stl")).unwrap()).unwrap());
-    let index = INDEX.get_or_init(|| PlanarIndex::build(mesh, Frame::new(DVec3::NEG_Z).unwrap()));
+    let (mesh, index) = saddle();
     let layering = Layering { layer_height: 0.2, initial_layer_height: 0.2, line_width: 0.4 };
     if let Ok(placed) = detect_offset(&mandrel, index, mesh, &layering) {
         let _ = check_fit(&mandrel, index, placed.offset, 0.4, 0.2);
@@ -154,5 +159,29 @@ pub fn threemf(data: &[u8]) {
     let (lo, hi) = index.footprint();
     if let Some(hit) = index.first_hit((lo + hi) * 0.5) {
         assert!((hit.triangle as usize) < plate.mesh.triangles.len());
+    }
+}
+
+/// A printer's definition (as a Cura `.def.json` that is its own parent, and as a PrusaSlicer
+/// configuration), its frame, and the bytes as a probes file registered against the saddle.
+pub fn printer(data: &[u8]) {
+    use conformal::gcode::printer::{Definition, Printer, frame::Clock};
+    let text = String::from_utf8_lossy(data);
+    let lookup = |_: &str| Some(Definition { origin: "fuzz.def.json".into(), text: text.to_string() });
+    for printer in
+        [Printer::from_cura("fuzz", &lookup), Printer::from_prusa_ini("fuzz.ini", &text)].into_iter().flatten()
+    {
+        for tool in 0..2 {
+            if let Ok(frame) = printer.frame(tool, &Clock::default()) {
+                assert!(frame.insertion <= frame.text.len() && frame.header_end <= frame.insertion);
+                assert_eq!(frame.mandrel.last_layer, -1);
+            }
+        }
+    }
+    let Ok(probes) = conformal::mesh::register::parse_probes(&text) else { return };
+    let probes: Vec<DVec3> = probes.into_iter().take(64).collect();
+    let options = conformal::mesh::register::RegisterOptions { max_residual_mm: 0.1, near: None };
+    if let Ok(found) = conformal::mesh::register::register(saddle().1, &probes, &options) {
+        assert!(found.residual_mm <= 0.1 && found.pose.offset.is_finite());
     }
 }

@@ -252,7 +252,7 @@ mod conformal_fuzz_targets;
 #[test]
 fn the_fuzz_corpus_and_regressions_run_clean() {
     type Target = fn(&[u8]);
-    let targets: [(&str, Target); 7] = [
+    let targets: [(&str, Target); 8] = [
         ("bgcode", conformal_fuzz_targets::bgcode),
         ("threemf", conformal_fuzz_targets::threemf),
         ("gcode", conformal_fuzz_targets::gcode),
@@ -260,6 +260,7 @@ fn the_fuzz_corpus_and_regressions_run_clean() {
         ("pattern_spec", conformal_fuzz_targets::pattern_spec),
         ("pattern_files", conformal_fuzz_targets::pattern_files),
         ("filter", conformal_fuzz_targets::filter),
+        ("printer", conformal_fuzz_targets::printer),
     ];
     let mut inputs = 0;
     for (name, target) in targets {

@@ -92,7 +92,7 @@ fn the_pattern_is_what_the_filter_prints_on_the_same_part() {
     // Paths in the order given (the nearest-first order starts from where the head stands, which
     // differs), and no raising over the sliced part's printed steps, which a part not printed
     // from this file does not have. Where the head would meet the figure, both leave the point out.
-    let same = ["--order", "given", "--min-gap", "0.001", "--on-collision", "skip", "--layers", "2"];
+    let same = ["--order", "given", "--speed", "25", "--min-gap", "0.001", "--on-collision", "skip", "--layers", "2"];
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("report.json");
     let mut filter = vec!["--mesh", stl.to_str().unwrap(), "--pattern", "hilbert:order=4,size=12"];
@@ -106,7 +106,7 @@ fn the_pattern_is_what_the_filter_prints_on_the_same_part() {
     let offset: Vec<String> = report["offset"].as_array().unwrap().iter().map(|v| v.to_string()).collect();
     let offset = offset.join(",");
     assert!(report["collision_count"].as_u64().unwrap() > 0, "points were left out");
-    let printed = print_on(&stl, &offset, &[&same[..2], &same[4..]].concat());
+    let printed = print_on(&stl, &offset, &[&same[..4], &same[6..]].concat());
     let (a, b) = (extrusions(&filtered), extrusions(&printed));
     assert!(a.len() > 400, "{} extrusions", a.len());
     assert_eq!(a.len(), b.len());
@@ -173,6 +173,13 @@ fn an_outside_reading_of_the_file_finds_it_heated_homed_and_on_the_part() {
         "hilbert:order=4,size=10",
     ]);
     assert!(file.contains("\nM109 S215\n"), "the definition's first-layer temperature");
+    // The definition's print speed (fdmprinter's speed_print, 60 mm/s: its child's 50 is a
+    // formula, which CuraEngine reads none of), unless --speed says otherwise.
+    let feeds = |file: &str| {
+        let block = &file[file.find(";CONFORMAL:").unwrap()..];
+        block.lines().filter_map(|l| l.strip_prefix("G1 F")?.split(' ').next()?.parse::<f64>().ok()).collect::<Vec<_>>()
+    };
+    assert!(feeds(&file).contains(&3600.0), "{:?}", feeds(&file));
     let lines: Vec<&str> = file.lines().collect();
     let block = lines.iter().position(|l| l.starts_with(";CONFORMAL:")).unwrap();
     let dir = glam::DVec3::new(0.2, 0.0, -1.0).normalize();
@@ -183,6 +190,24 @@ fn an_outside_reading_of_the_file_finds_it_heated_homed_and_on_the_part() {
         let surface = oracle.top_z(hit.x, hit.y).expect("over the part");
         assert!((hit.z - surface).abs() <= 0.03, "line {}: {:.3} off the surface", m.line + 1, hit.z - surface);
     }
+}
+
+#[test]
+fn flags_override_the_definition_and_the_clock_fills_its_placeholders() {
+    let (stl, _) = sphere_sliced();
+    let start = "machine_start_gcode=G28 ; printed on {date} at {time} ({day}), {machine_width} wide";
+    let file = print_on(&stl, "117.5,117.5,0", &["--speed", "20", "--setting", start]);
+    let block = &file[file.find(";CONFORMAL:").unwrap()..];
+    assert!(block.lines().any(|l| l.starts_with("G1 F1200 X")), "--speed 20");
+    let line = file.lines().find(|l| l.starts_with("G28 ; printed on ")).expect("the start code set");
+    // `25-12-2026 at 14:49:39 (Fri), 235 wide`, as Cura's front end fills them.
+    let rest = &line["G28 ; printed on ".len()..];
+    let shape: String = rest.chars().map(|c| if c.is_ascii_digit() { '9' } else { c }).collect();
+    assert!(shape.starts_with("99-99-9999 at 99:99:99 (") && shape.ends_with("), 999 wide"), "{line}");
+    let day = &rest[24..27];
+    assert!(["Mon", "Tue", "Wed", "Thu", "Fri", "Sat", "Sun"].contains(&day), "{line}");
+    // CuraEngine's heating comes first, as the start code names no temperature.
+    assert!(file.contains("M104 S205\nM105\nM109 S205\nM82 ;absolute extrusion mode\nG28 ; printed on"));
 }
 
 #[test]

@@ -190,9 +190,10 @@ pub struct JobFlags {
     /// Filament diameter in mm [default: the G-code's material_diameter setting, else 1.75].
     #[arg(long, value_name = "MM")]
     pub filament_diameter: Option<f64>,
-    /// Printing speed of the pattern, in mm/s (the paper's F1500).
-    #[arg(long, value_name = "MM/S", default_value_t = 25.0)]
-    pub speed: f64,
+    /// Printing speed of the pattern, in mm/s [default: 25, the paper's F1500; for `print`, the
+    /// printer's print speed].
+    #[arg(long, value_name = "MM/S")]
+    pub speed: Option<f64>,
     /// What each layer prints: reverse (the paper: the same paths backwards every other layer),
     /// same, rotate=DEG (layer k turned k × DEG about each pattern's centre), or alternate (the
     /// patterns take turns, one per layer).
@@ -441,7 +442,7 @@ impl JobFlags {
             layer_height: self.layer_height,
             line_width: self.line_width,
             filament_diameter: self.filament_diameter,
-            speed: self.speed,
+            speed: self.speed.unwrap_or(Options::default().speed),
             max_flow: self.max_flow,
             layer_strategy: self.layer_strategy,
             stack: match self.stack {

@@ -113,25 +113,14 @@ fn printer(name: &str, args: &Definitions) -> Result<Printer, Error> {
     Ok(Printer::from_cura(&id, &|id| find(&folders, id))?)
 }
 
-/// The clock's figures for `{time}`, `{date}` and `{day}`, in UTC.
+/// The clock's figures for `{time}`, `{date}` and `{day}`, in local time, as Cura's front end
+/// fills them.
 fn clock() -> Clock {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
-    let (days, of_day) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Days to a civil date (Howard Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    let weekday = ["Thu", "Fri", "Sat", "Sun", "Mon", "Tue", "Wed"][days.rem_euclid(7) as usize];
+    let now = jiff::Zoned::now();
     Clock {
-        time: format!("{:02}:{:02}:{:02}", of_day / 3600, of_day / 60 % 60, of_day % 60),
-        date: format!("{day:02}-{month:02}-{year}"),
-        day: weekday.to_string(),
+        time: now.strftime("%H:%M:%S").to_string(),
+        date: now.strftime("%d-%m-%Y").to_string(),
+        day: now.strftime("%a").to_string(),
     }
 }
 
@@ -175,6 +164,10 @@ pub fn prepare(args: &PrintArgs, on_collision: OnCollision) -> Result<PreparedPr
     let mut options = args.job.options(format!("printer {}", printer.id), on_collision);
     options.mesh_on_bed = mesh.on_bed;
     options.tool = Some(tool);
+    // The printer's own speed and line width, where the flags give none.
+    let (speed, width) = printer.print_speed_and_width(tool);
+    options.speed = args.job.speed.or(speed).unwrap_or(options.speed);
+    options.line_width = options.line_width.or(width);
     let placed = match &args.register {
         Some(path) => {
             options.names.probes = path.display().to_string();

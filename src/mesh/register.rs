@@ -420,7 +420,11 @@ fn fit_all(
 ) -> Vec<Fit> {
     let turn_fixed = turn_deg.is_some();
     let mut fits: Vec<Fit> = Vec::new();
-    for start in coarse_starts(index, probes, lo, hi, turn_deg) {
+    // The coarse search's cost grows with the probes, and two dozen find the basins as well as
+    // any more: every k-th of a long list.
+    let every = probes.len().div_ceil(24);
+    let coarse: Vec<DVec3> = probes.iter().step_by(every).copied().collect();
+    for start in coarse_starts(index, &coarse, lo, hi, turn_deg) {
         let Some((x, _, _)) = refine(index, probes, start, turn_fixed) else { continue };
         // The top is facets: where a probe crosses an edge the steps' linear picture breaks, and
         // they can stall short of the bottom. A compass search, which needs no derivatives, goes

@@ -106,6 +106,35 @@ impl Printer {
         }
     }
 
+    /// The speed (mm/s) and line width (mm) the slicer prints with by default, where the
+    /// definition gives them: Cura's `speed_print` and `line_width`; PrusaSlicer's
+    /// `perimeter_speed` and its automatic perimeter width, 1.125 nozzles.
+    ///
+    /// ```
+    /// let ini = "nozzle_diameter = 0.6\nperimeter_speed = 45\n";
+    /// let printer = conformal::gcode::printer::Printer::from_prusa_ini("mine", ini).unwrap();
+    /// assert_eq!(printer.print_speed_and_width(0), (Some(45.0), Some(0.675)));
+    /// ```
+    pub fn print_speed_and_width(&self, tool: u8) -> (Option<f64>, Option<f64>) {
+        let t = Some(tool);
+        let positive = |v: Result<f64, PrinterError>| v.ok().filter(|v| *v > 0.0);
+        match self.slicer {
+            Slicer::Cura => (positive(self.number(t, "speed_print")), positive(self.number(t, "line_width"))),
+            Slicer::PrusaSlicer => {
+                // A width is in mm, or a percentage of the nozzle; 0 is PrusaSlicer's automatic one.
+                let nozzle = positive(self.number(t, "nozzle_diameter"));
+                let width = match self.text(t, "external_perimeter_extrusion_width").trim() {
+                    w if w.ends_with('%') => {
+                        w.trim_end_matches('%').parse::<f64>().ok().zip(nozzle).map(|(p, n)| p / 100.0 * n)
+                    }
+                    w => w.parse::<f64>().ok(),
+                };
+                let width = width.filter(|w| *w > 0.0).or(nozzle.map(|n| 1.125 * n));
+                (positive(self.number(t, "perimeter_speed")), width)
+            }
+        }
+    }
+
     /// How many extruders the machine has.
     pub fn extruder_count(&self) -> usize {
         self.extruders.len()
