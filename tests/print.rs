@@ -313,6 +313,19 @@ fn bad_printers_and_placements_are_refused_with_what_is_wrong() {
     assert!(message.contains("has 1 extruder(s), so there is no extruder 1"), "{message}");
     let message = refused(&[&["--printer", "creality_ender3"][..], &base[..]].concat());
     assert!(message.contains("give its --offset"), "{message}");
+    let message = refused(&[&with("creality_ender3", "117.5,117.5,0", &base)[..], &["--temp", "900"]].concat());
+    assert!(message.contains("--temp must be from 1 to 500 °C, not 900"), "{message}");
+    // A probe plan for a part placed off the bed.
+    let out = conformal()
+        .args(["probe-plan", "--mesh", stl, "--near", "500,500", "--printer", "creality_ender3"])
+        .output()
+        .unwrap();
+    let message = String::from_utf8(out.stderr).unwrap();
+    assert!(!out.status.success() && out.stdout.is_empty());
+    assert!(
+        message.contains("the part placed there spans X485.0..515.0") && message.contains("check --near"),
+        "{message}"
+    );
     let message = refused(
         &[
             &["--printer", "creality_ender3", "--setting", "machine_end_gcode=G1 Y{bed_size}"][..],

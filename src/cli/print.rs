@@ -141,6 +141,11 @@ pub fn prepare(args: &PrintArgs, on_collision: OnCollision) -> Result<PreparedPr
         return Err(Error::Usage("give at least one --pattern SPEC (`conformal patterns` lists them)".into()));
     }
     Frame::new(p.direction)?;
+    for (flag, celsius, least) in [("--temp", args.temp, 1.0), ("--bed-temp", args.bed_temp, 0.0)] {
+        if let Some(c) = celsius.filter(|c| !(*c >= least && *c <= 500.0)) {
+            return Err(Error::Usage(format!("{flag} must be from {least} to 500 °C, not {c}")));
+        }
+    }
     let mut printer = printer(&args.printer, &args.definitions)?;
     let tool = args.job.tool.unwrap_or(0);
     for (key, value) in &args.setting {
@@ -241,7 +246,9 @@ pub fn probe_plan(args: &ProbePlanArgs) -> Result<(), Error> {
         bed,
         home: args.home,
     };
-    let plan =
-        probe_plan::plan(&mesh, &options).map_err(|e| Error::Usage(format!("mesh {}: {e}", args.mesh.display())))?;
+    let plan = probe_plan::plan(&mesh, &options).map_err(|e| match e {
+        probe_plan::PlanError::PointCount(_) => Error::Usage(e.to_string()),
+        e => Error::Usage(format!("mesh {}: {e}", args.mesh.display())),
+    })?;
     write_output(args.output.as_deref(), |w| w.write_all(plan.gcode.as_bytes()))
 }

@@ -50,6 +50,8 @@ pub enum PlanError {
     TooFewPoints { found: usize },
     #[error("--points must be from 4 to 64, not {0}")]
     PointCount(usize),
+    #[error("the part placed there spans X{:.1}..{:.1} Y{:.1}..{:.1}, off the bed's X{:.1}..{:.1} Y{:.1}..{:.1}: check --near", lo[0], hi[0], lo[1], hi[1], bed.0[0], bed.1[0], bed.0[1], bed.1[1])]
+    OutsideBed { lo: [f64; 2], hi: [f64; 2], bed: ([f64; 3], [f64; 3]) },
 }
 
 /// Steepest top a probe is sent to: a touch probe slides on steeper ones.
@@ -82,6 +84,11 @@ pub fn plan(mesh: &Mesh, options: &PlanOptions) -> Result<ProbePlan, PlanError> 
     // `near` is where the middle of the mesh's own box lands, as registration reads it.
     let middle = glam::DMat2::from_angle(turn_deg.to_radians()) * own.center().truncate();
     let pose = Pose { turn_deg, offset: (options.near.centre - middle).extend(-bounds.min.z) };
+    let (lo, hi) = ((bounds.min + pose.offset).truncate(), (bounds.max + pose.offset).truncate());
+    if let Some(bed) = options.bed.filter(|(min, max)| lo.x < min[0] || lo.y < min[1] || hi.x > max[0] || hi.y > max[1])
+    {
+        return Err(PlanError::OutsideBed { lo: lo.to_array(), hi: hi.to_array(), bed });
+    }
     let index = PlanarIndex::build(&turned, Frame::new(DVec3::NEG_Z).expect("a unit axis"));
     let candidates = candidates(&index, bounds.min.truncate(), bounds.max.truncate(), pose.offset, options);
     // Apart by a twentieth of the part's length, off each other's lines by a fiftieth of its
