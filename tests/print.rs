@@ -418,3 +418,42 @@ fn a_prusaslicer_config_gives_the_start_and_end_prusaslicer_writes() {
         assert!((m.to[2] - surface - 0.2).abs() <= 0.03, "line {}", m.line + 1);
     }
 }
+
+#[test]
+fn a_users_own_machine_in_curas_folder_is_found() {
+    let home = tempfile::tempdir().unwrap();
+    let folder = home.path().join(".local/share/cura/5.11/definitions");
+    std::fs::create_dir_all(&folder).unwrap();
+    let mine = r#"{"version": 2, "name": "My Ender", "inherits": "creality_ender3", "metadata": {"visible": true},
+        "overrides": {"machine_start_gcode": {"default_value": "G28 ; my own start, {machine_width} wide"}}}"#;
+    std::fs::write(folder.join("my_ender.def.json"), mine).unwrap();
+    let run = |args: &[&str]| {
+        let out = conformal()
+            .env("HOME", home.path())
+            .env_remove("CURA_ENGINE_SEARCH_PATH")
+            .env_remove("XDG_DATA_HOME")
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    assert!(
+        run(&["print", "--printer", "list"]).lines().any(|l| l.starts_with("my_ender ") && l.ends_with("My Ender"))
+    );
+    let stl = repo("examples/saddle.stl");
+    let file = run(&[
+        "print",
+        "--printer",
+        "my_ender",
+        "--layer-height",
+        "0.2",
+        "--mesh",
+        stl.to_str().unwrap(),
+        "--offset",
+        "117.5,117.5,0",
+        "--pattern",
+        "hilbert:order=3,size=10",
+    ]);
+    assert!(file.contains("\nG28 ; my own start, 235 wide\n"), "its parent, Debian's Ender-3, gives the width");
+}

@@ -282,8 +282,9 @@ pub struct PrintArgs {
 #[derive(Debug, Args)]
 pub struct Definitions {
     /// A folder of Cura definitions (machines and their extruders), looked in before the
-    /// default ones: CURA_ENGINE_SEARCH_PATH's folders, else /usr/share/cura/resources/definitions
-    /// and extruders (Debian's cura). Repeat it.
+    /// default ones: CURA_ENGINE_SEARCH_PATH's folders, else Cura's user folders
+    /// (~/.local/share/cura/<version>/definitions) and /usr/share/cura/resources/definitions and
+    /// extruders (Debian's cura). Repeat it.
     #[arg(long, value_name = "DIR")]
     pub definitions: Vec<PathBuf>,
 }

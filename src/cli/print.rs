@@ -16,15 +16,38 @@ use std::time::Instant;
 /// Debian's cura package puts them here.
 const DEBIAN_DEFINITIONS: [&str; 2] = ["/usr/share/cura/resources/definitions", "/usr/share/cura/resources/extruders"];
 
-/// The folders to look in: the user's, then CURA_ENGINE_SEARCH_PATH's (as CuraEngine looks), else
-/// Debian's.
+/// The folders to look in: `--definitions`', then CURA_ENGINE_SEARCH_PATH's (as CuraEngine
+/// looks), else the definitions Cura keeps in the user's folder (the newest version's first:
+/// where a printer's own definition, or a plugin's, is put) and Debian's.
 fn folders(args: &Definitions) -> Vec<PathBuf> {
     let mut folders = args.definitions.clone();
     match std::env::var_os("CURA_ENGINE_SEARCH_PATH").filter(|v| !v.is_empty()) {
         Some(path) => folders.extend(std::env::split_paths(&path)),
-        None => folders.extend(DEBIAN_DEFINITIONS.iter().map(PathBuf::from)),
+        None => {
+            let data = std::env::var_os("XDG_DATA_HOME")
+                .map(PathBuf::from)
+                .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/share")));
+            let mut versions: Vec<PathBuf> = data
+                .and_then(|d| std::fs::read_dir(d.join("cura")).ok())
+                .into_iter()
+                .flatten()
+                .flatten()
+                .map(|e| e.path().join("definitions"))
+                .filter(|p| p.is_dir())
+                .collect();
+            versions.sort_by(|a, b| version_of(b).cmp(&version_of(a)));
+            folders.extend(versions);
+            folders.extend(DEBIAN_DEFINITIONS.iter().map(PathBuf::from));
+        }
     }
     folders
+}
+
+/// A Cura user folder's version (`…/cura/5.11/definitions`), as numbers for ordering.
+fn version_of(definitions: &Path) -> Vec<u32> {
+    let name =
+        definitions.parent().and_then(Path::file_name).map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    name.split('.').map(|p| p.parse().unwrap_or(0)).collect()
 }
 
 /// Definition `id`'s file, from the first of `folders` that has it (an unreadable one counts, and

@@ -113,7 +113,9 @@ impl Printer {
     /// ```
     /// let ini = "nozzle_diameter = 0.6\nperimeter_speed = 45\n";
     /// let printer = conformal::gcode::printer::Printer::from_prusa_ini("mine", ini).unwrap();
-    /// assert_eq!(printer.print_speed_and_width(0), (Some(45.0), Some(0.675)));
+    /// let (speed, width) = printer.print_speed_and_width(0);
+    /// assert_eq!(speed, Some(45.0));
+    /// assert!((width.unwrap() - 0.675).abs() < 1e-12);
     /// ```
     pub fn print_speed_and_width(&self, tool: u8) -> (Option<f64>, Option<f64>) {
         let t = Some(tool);
