@@ -35,7 +35,7 @@ fn folders(args: &Definitions) -> Vec<PathBuf> {
                 .map(|e| e.path().join("definitions"))
                 .filter(|p| p.is_dir())
                 .collect();
-            versions.sort_by(|a, b| version_of(b).cmp(&version_of(a)));
+            versions.sort_by_key(|v| std::cmp::Reverse(version_of(v)));
             folders.extend(versions);
             folders.extend(DEBIAN_DEFINITIONS.iter().map(PathBuf::from));
         }
