@@ -356,7 +356,8 @@ mod tests {
         let frame = if straight { down() } else { Frame::new(DVec3::new(dx, dy, -1.0)).unwrap() };
         let index = PlanarIndex::build(&mesh, frame);
         let fronts = index.flat.iter().filter(|r| r.front).count();
-        assert!(fronts > 10 && fronts < mesh.triangles.len() - 20, "{fronts}");
+        // Aslant by some directions, only ten records are in front: both kinds are there still.
+        assert!(fronts > 5 && fronts < mesh.triangles.len() - 20, "{fronts}");
         (index, frame)
     }
 
@@ -377,6 +378,7 @@ mod tests {
     fn a_cell_lists_its_records_in_front_first_and_the_rest_least_deep_first() {
         for (dx, dy) in [(0.0, 0.0), (0.3, -0.2)] {
             let (index, _) = overlapping(dx, dy);
+            assert!(index.flat.iter().filter(|r| r.front).count() > 10);
             let g = &index.grid;
             let (mut mixed, mut sorted_fronts) = (0, 0);
             for c in 0..g.nx * g.ny {
