@@ -264,6 +264,11 @@ impl Mandrel {
     /// let mandrel = Mandrel::read_frame(frame, insertion, Dialect::Cura).unwrap();
     /// assert_eq!((mandrel.last_layer, mandrel.layers, mandrel.insertion), (-1, 0, insertion));
     /// assert_eq!(mandrel.state.position, glam::DVec3::new(5.0, 20.0, 0.3));
+    /// // A layer marker in the printer's own code is no layer of the print.
+    /// let marked = b";FLAVOR:Marlin\n;LAYER:0\nG28\n;LAYER_COUNT:0\n;LAYER:7\nM84\n;TIME_ELAPSED:1\n";
+    /// let insertion = marked.windows(9).position(|w| w == b";LAYER:7\n").unwrap();
+    /// let mandrel = Mandrel::read_frame(marked, insertion, Dialect::Cura).unwrap();
+    /// assert_eq!((mandrel.last_layer, mandrel.layers, mandrel.insertion, mandrel.dialect), (-1, 0, insertion, Dialect::Cura));
     /// ```
     pub fn read_frame(file: &[u8], insertion: usize, dialect: Dialect) -> Result<Self, GcodeError> {
         let insertion = insertion.min(file.len());
@@ -275,10 +280,17 @@ impl Mandrel {
             Some(at) if at > 0 && file[at - 1] == b'\r' => b"\r\n".to_vec(),
             _ => b"\n".to_vec(),
         };
-        reader.last_layer = Some(-1);
-        reader.layer_end_at(insertion, eol, 0.0);
+        reader.settle();
+        let state = *reader.state();
         reader.read(file, insertion..file.len(), false);
-        reader.finish(file.len())
+        // A printer's own code marks no layer of the print, whatever its comments say: the
+        // frame's dialect, its layers none, the insertion where it was asked.
+        (reader.prusa, reader.bambu, reader.last_layer) = (prusa, false, Some(-1));
+        reader.layer_end = Some(LayerEnd { offset: insertion, eol, state, elapsed_s: 0.0 });
+        let mut mandrel = reader.finish(file.len())?;
+        (mandrel.layers, mandrel.raft, mandrel.first_layer_z) = (0, false, None);
+        mandrel.layer_spans.clear();
+        Ok(mandrel)
     }
 
     /// The mandrel, and how many of the pieces that start at `seams` were read on their own and
