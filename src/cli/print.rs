@@ -102,12 +102,12 @@ fn shown(folders: &[PathBuf]) -> String {
 
 /// The printer `--printer` names: a definition's file, or an id in the folders.
 fn printer(name: &str, args: &Definitions) -> Result<Printer, Error> {
-    let mut folders = folders(args);
     let file = Path::new(name);
     if name.ends_with(".ini") {
         let text = std::fs::read_to_string(file).map_err(|source| Error::Io { path: name.to_string(), source })?;
         return Ok(Printer::from_prusa_ini(name, &text)?);
     }
+    let mut folders = folders(args);
     let id = if name.ends_with(".json") || name.contains(std::path::MAIN_SEPARATOR) {
         if !file.is_file() {
             return Err(Error::Io { path: name.to_string(), source: std::io::ErrorKind::NotFound.into() });
@@ -247,15 +247,6 @@ pub fn probe_plan(args: &ProbePlanArgs) -> Result<(), Error> {
     use crate::gcode::probe_plan::{self, PlanOptions};
     let printer = printer(&args.printer, &args.definitions)?;
     let mesh = read_mesh(&args.mesh, None)?.mesh;
-    let size = ["machine_width", "machine_depth", "machine_height"].map(|k| printer.number(None, k).ok());
-    let centred = printer.flag(None, "machine_center_is_zero").unwrap_or(false);
-    let bed = match size {
-        [Some(w), Some(d), Some(h)] => {
-            let bed = crate::gcode::mandrel::Bed::new([w, d, h], centred, "the printer's definition");
-            Some((bed.min, bed.max))
-        }
-        _ => None,
-    };
     let options = PlanOptions {
         near: args.near,
         points: args.points,
@@ -266,7 +257,7 @@ pub fn probe_plan(args: &ProbePlanArgs) -> Result<(), Error> {
         },
         probe_offset: args.probe_offset,
         travel_speed: printer.number(None, "speed_travel").unwrap_or(120.0),
-        bed,
+        bed: printer.bed(),
         home: args.home,
     };
     let plan = probe_plan::plan(&mesh, &options).map_err(|e| match e {

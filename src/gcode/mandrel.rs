@@ -20,7 +20,7 @@ mod header;
 mod pieces;
 mod skim;
 
-pub use bed::Bed;
+pub use bed::{Bed, Whose};
 pub use header::{HeaderField, TrainLine};
 use skim::Deferred;
 
@@ -608,11 +608,16 @@ impl<'f> Reader<'f> {
     }
 }
 
+/// Setting `key` of `settings` as a number; of a per-extruder list, the first.
+fn first_number(settings: &HashMap<String, String>, key: &str) -> Option<f64> {
+    settings.get(key)?.split(',').next()?.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+}
+
 impl Mandrel {
     /// A literal setting (Cura's `;SETTING_3`, PrusaSlicer's config block), as a number; of a
     /// per-extruder list, the first.
     pub fn setting(&self, key: &str) -> Option<f64> {
-        self.settings.get(key)?.split(',').next()?.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+        first_number(&self.settings, key)
     }
 
     pub fn defaults(&self) -> SlicerDefaults {

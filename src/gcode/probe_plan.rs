@@ -1,6 +1,7 @@
 //! A program that probes a part already on the bed at well-spread points of its top, whose
 //! console output is the probes file `print --register` fits the part's pose to.
 
+use crate::gcode::mandrel::Bed;
 use crate::mesh::register::{Near, Pose};
 use crate::mesh::{Frame, Mesh, PlanarIndex};
 use glam::{DVec2, DVec3};
@@ -26,8 +27,8 @@ pub struct PlanOptions {
     pub probe_offset: DVec2,
     /// mm/s between points.
     pub travel_speed: f64,
-    /// The build volume's X and Y, from the origin, where known: every point must lie inside.
-    pub bed: Option<([f64; 3], [f64; 3])>,
+    /// The build volume, where known: every point must lie inside.
+    pub bed: Option<Bed>,
     /// Home first (`G28`): where a probe homes Z at the bed's centre, only with the part off it.
     pub home: bool,
 }
@@ -50,8 +51,8 @@ pub enum PlanError {
     TooFewPoints { found: usize },
     #[error("--points must be from 4 to 64, not {0}")]
     PointCount(usize),
-    #[error("the part placed there spans X{:.1}..{:.1} Y{:.1}..{:.1}, off the bed's X{:.1}..{:.1} Y{:.1}..{:.1}: check --near", lo[0], hi[0], lo[1], hi[1], bed.0[0], bed.1[0], bed.0[1], bed.1[1])]
-    OutsideBed { lo: [f64; 2], hi: [f64; 2], bed: ([f64; 3], [f64; 3]) },
+    #[error("the part placed there spans X{:.1}..{:.1} Y{:.1}..{:.1}, off the bed's X{:.1}..{:.1} Y{:.1}..{:.1}: check --near", lo[0], hi[0], lo[1], hi[1], bed.min[0], bed.max[0], bed.min[1], bed.max[1])]
+    OutsideBed { lo: [f64; 2], hi: [f64; 2], bed: Bed },
 }
 
 /// Steepest top a probe is sent to: a touch probe slides on steeper ones.
@@ -85,7 +86,7 @@ pub fn plan(mesh: &Mesh, options: &PlanOptions) -> Result<ProbePlan, PlanError> 
     let middle = glam::DMat2::from_angle(turn_deg.to_radians()) * own.center().truncate();
     let pose = Pose { turn_deg, offset: (options.near.centre - middle).extend(-bounds.min.z) };
     let (lo, hi) = ((bounds.min + pose.offset).truncate(), (bounds.max + pose.offset).truncate());
-    if let Some(bed) = options.bed.filter(|(min, max)| lo.x < min[0] || lo.y < min[1] || hi.x > max[0] || hi.y > max[1])
+    if let Some(bed) = options.bed.filter(|b| lo.x < b.min[0] || lo.y < b.min[1] || hi.x > b.max[0] || hi.y > b.max[1])
     {
         return Err(PlanError::OutsideBed { lo: lo.to_array(), hi: hi.to_array(), bed });
     }
@@ -128,7 +129,7 @@ fn candidates(index: &PlanarIndex, lo: DVec2, hi: DVec2, offset: DVec3, options:
         let around = [DVec2::X, DVec2::NEG_X, DVec2::Y, DVec2::NEG_Y].map(|d| index.first_hit(q + d * EDGE_MARGIN));
         let smooth = around.iter().all(|h| h.is_some_and(|h| (h.point.z - hit.point.z).abs() <= EDGE_MARGIN));
         let at = hit.point + offset;
-        let inside = options.bed.is_none_or(|(min, max)| (0..2).all(|i| at[i] >= min[i] && at[i] <= max[i]));
+        let inside = options.bed.is_none_or(|b| (0..2).all(|i| at[i] >= b.min[i] && at[i] <= b.max[i]));
         if smooth && inside {
             found.push(Candidate { at, slope: DVec2::new(-n.x / n.z, -n.y / n.z) });
         }

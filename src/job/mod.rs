@@ -308,7 +308,7 @@ impl Job {
 
     /// Every new move, and the travels at their height, inside the build volume where it is known.
     fn check_the_bed(&mut self, options: &Options) -> Result<(), Error> {
-        let bed = options.bed.map(|size| Bed::new(size.to_array(), false, "--bed")).or(self.mandrel.bed());
+        let bed = bed(options, &self.mandrel);
         if let Some(bed) = bed {
             let travel_z = self.travel_z;
             let outside = self
@@ -417,6 +417,11 @@ impl Job {
             max_slope_deg: self.max_slope_deg,
         }
     }
+}
+
+/// The build volume: `--bed`'s, else what the mandrel's file (or a print's printer) says.
+fn bed(options: &Options, mandrel: &Mandrel) -> Option<Bed> {
+    options.bed.map(|size| Bed::new(size.to_array(), false, "--bed")).or(mandrel.bed())
 }
 
 /// Patterns are drawn in bed coordinates; the index works in the mesh's, `offset` from them.

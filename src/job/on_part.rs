@@ -5,7 +5,6 @@ use super::Job;
 use super::report::{OffsetSource, RegistrationReport};
 use crate::Error;
 use crate::Options;
-use crate::gcode::mandrel::Bed;
 use crate::gcode::printer::PrintFrame;
 use crate::mesh::register::{RegisterOptions, register};
 use crate::mesh::{Frame, Mesh, PlanarIndex};
@@ -105,13 +104,13 @@ impl Job {
 
     /// The job on the part as `options.offset` places the mesh, checked inside the bed.
     fn placed_on_part(frame: &PrintFrame, mesh: &Mesh, patterns: &[Pattern], options: &Options) -> Result<Job, Error> {
-        let bed = options.bed.map(|size| Bed::new(size.to_array(), false, "--bed")).or(frame.mandrel.bed());
-        if let (Some(bed), Some(offset), Some(bounds)) = (bed, options.offset, mesh.bounds()) {
+        if let (Some(bed), Some(offset), Some(bounds)) =
+            (super::bed(options, &frame.mandrel), options.offset, mesh.bounds())
+        {
             let (lo, hi) = (bounds.min + offset, bounds.max + offset);
             // A tenth of a millimetre's slack: a fitted height is within the probes' noise of
             // the bed.
-            let inside = |p: DVec3| (0..3).all(|i| p[i] >= bed.min[i] - 0.1 && p[i] <= bed.max[i] + 0.1);
-            if !inside(lo) || !inside(hi) {
+            if !bed.contains_within(lo, 0.1) || !bed.contains_within(hi, 0.1) {
                 return Err(Error::PartOutsideBed { lo: lo.to_array(), hi: hi.to_array(), bed });
             }
         }

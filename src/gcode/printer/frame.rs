@@ -176,16 +176,32 @@ impl Printer {
         line(&mut text, "M82 ;absolute extrusion mode");
         line(&mut text, "M104 S0");
         line(&mut text, ";End of Gcode");
-        let mut mandrel = Mandrel::read_frame(text.as_bytes(), insertion, crate::gcode::Dialect::Cura)
-            .map_err(|source| PrinterError::Frame { printer: self.id.clone(), source: Box::new(source) })?;
-        (mandrel.settings, mandrel.extruder_settings) = self.settings_text();
-        mandrel.extruder_settings_told_by = super::TOLD_BY;
-        let dialect = crate::gcode::Dialect::Cura;
-        Ok(PrintFrame { text, header_end, insertion, mandrel, flavor: flavor.to_string(), layer_height, dialect })
+        let places = FramePlaces { header_end, insertion, layer_height, dialect: crate::gcode::Dialect::Cura };
+        PrintFrame::read(self, text, flavor.to_string(), places)
     }
 }
 
+/// Where a frame's text has its parts, and what it was written with.
+pub(super) struct FramePlaces {
+    pub header_end: usize,
+    pub insertion: usize,
+    pub layer_height: f64,
+    pub dialect: crate::gcode::Dialect,
+}
+
 impl PrintFrame {
+    /// The frame `text` that `printer` gives, read as a mandrel with nothing printed, which holds
+    /// the printer's settings as a mandrel's file would.
+    pub(super) fn read(printer: &Printer, text: String, flavor: String, at: FramePlaces) -> Result<Self, PrinterError> {
+        let FramePlaces { header_end, insertion, layer_height, dialect } = at;
+        let mut mandrel = Mandrel::read_frame(text.as_bytes(), insertion, dialect)
+            .map_err(|source| PrinterError::Frame { printer: printer.id.clone(), source: Box::new(source) })?;
+        (mandrel.settings, mandrel.extruder_settings) = printer.settings_text();
+        mandrel.flavor = flavor.clone();
+        mandrel.extruder_settings_told_by = super::TOLD_BY;
+        Ok(PrintFrame { text, header_end, insertion, mandrel, flavor, layer_height, dialect })
+    }
+
     /// The header CuraEngine writes, with the print's figures: its time in seconds, the filament
     /// it uses in mm, and the extent of its moves.
     pub fn header(&self, seconds: f64, filament_mm: f64, extent: Option<(DVec3, DVec3)>) -> String {

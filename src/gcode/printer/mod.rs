@@ -157,12 +157,22 @@ impl Printer {
         Ok(())
     }
 
-    /// Every setting, global then each extruder's, as text: what a slicer's G-code says of its
-    /// machine, for the job's reading of figures it would take from a mandrel's file.
+    /// Every setting as text, as a slicer's G-code says them of its machine, for the job's
+    /// reading of figures it would take from a mandrel's file: Cura's global stack and each
+    /// extruder's; PrusaSlicer's one configuration, whose lists hold the extruders'.
     pub fn settings_text(&self) -> (HashMap<String, String>, Vec<HashMap<String, String>>) {
         let text =
             |m: &HashMap<String, serde_json::Value>| m.iter().map(|(k, v)| (k.clone(), python_text(v))).collect();
-        (text(&self.global), self.extruders.iter().map(text).collect())
+        let extruders = match self.slicer {
+            Slicer::Cura => self.extruders.iter().map(text).collect(),
+            Slicer::PrusaSlicer => Vec::new(),
+        };
+        (text(&self.global), extruders)
+    }
+
+    /// The build volume, where the definition gives it.
+    pub fn bed(&self) -> Option<crate::gcode::mandrel::Bed> {
+        crate::gcode::mandrel::Bed::from_settings(&self.settings_text().0, crate::gcode::mandrel::Whose::Printer)
     }
 }
 

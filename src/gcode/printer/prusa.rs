@@ -1,9 +1,9 @@
 //! A PrusaSlicer configuration (`.ini`, as its Export Config writes one, or `--save`) as a
 //! printer, and the frame PrusaSlicer writes around a print.
 
-use super::frame::PrintFrame;
+use super::frame::{FramePlaces, PrintFrame};
 use super::{Printer, PrinterError, Slicer};
-use crate::gcode::{Dialect, Mandrel};
+use crate::gcode::Dialect;
 use serde_json::Value;
 use std::collections::HashMap;
 
@@ -214,12 +214,8 @@ impl Printer {
         line(&mut text, "; filament used [mm] = 0.00");
         line(&mut text, "; filament used [cm3] = 0.00");
         line(&mut text, "; estimated printing time (normal mode) = 0s");
-        let mut mandrel = Mandrel::read_frame(text.as_bytes(), insertion, Dialect::PrusaSlicer)
-            .map_err(|source| PrinterError::Frame { printer: self.id.clone(), source: Box::new(source) })?;
-        mandrel.settings = self.settings_text().0;
-        mandrel.flavor = flavor.clone();
-        mandrel.extruder_settings_told_by = super::TOLD_BY;
-        Ok(PrintFrame { text, header_end: 0, insertion, mandrel, flavor, layer_height, dialect: Dialect::PrusaSlicer })
+        let places = FramePlaces { header_end: 0, insertion, layer_height, dialect: Dialect::PrusaSlicer };
+        PrintFrame::read(self, text, flavor, places)
     }
 }
 
